@@ -1,0 +1,64 @@
+"""Point-cloud operations shared by the simulator and the policy's pre-processing.
+
+All functions take and return numpy arrays: ``xyz`` (N, 3) float, ``rgb`` (N, 3) in [0, 1].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def crop_to_cube(
+    xyz: np.ndarray, rgb: np.ndarray, center=(0.0, 0.0, 0.0), side: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Keep the points inside the axis-aligned cube of side ``side`` centred on ``center``."""
+    keep = np.all(np.abs(xyz - np.asarray(center, dtype=xyz.dtype)) <= side / 2, axis=1)
+    return xyz[keep], rgb[keep]
+
+
+def voxel_downsample(
+    xyz: np.ndarray, rgb: np.ndarray, voxel_size: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Average the points (and colours) falling in each cubic voxel; deterministic order."""
+    if voxel_size <= 0:
+        raise ValueError(f"voxel_size must be positive, got {voxel_size}")
+    if len(xyz) == 0:
+        return xyz, rgb
+    keys = np.floor(xyz / voxel_size).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    out_xyz = np.zeros((len(counts), 3), dtype=np.float64)
+    out_rgb = np.zeros((len(counts), 3), dtype=np.float64)
+    np.add.at(out_xyz, inverse, xyz)
+    np.add.at(out_rgb, inverse, rgb)
+    out_xyz /= counts[:, None]
+    out_rgb /= counts[:, None]
+    return out_xyz.astype(xyz.dtype), out_rgb.astype(rgb.dtype)
+
+
+def farthest_point_indices(xyz: np.ndarray, k: int, start: int = 0) -> np.ndarray:
+    """Indices of ``k`` points chosen by farthest-point sampling, starting at ``start``.
+
+    Deterministic for a given start index. Returns all indices when ``k >= len(xyz)``.
+    """
+    n = len(xyz)
+    if k >= n:
+        return np.arange(n)
+    pts = np.ascontiguousarray(xyz, dtype=np.float32)
+    chosen = np.empty(k, dtype=np.int64)
+    dist = np.full(n, np.inf, dtype=np.float32)
+    idx = start
+    for i in range(k):
+        chosen[i] = idx
+        d = pts - pts[idx]
+        np.minimum(dist, np.einsum("ij,ij->i", d, d), out=dist)
+        idx = int(dist.argmax())
+    return chosen
+
+
+def farthest_point_sample(
+    xyz: np.ndarray, rgb: np.ndarray, k: int, start: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Down-sample to ``k`` points by farthest-point sampling (all points if fewer)."""
+    idx = farthest_point_indices(xyz, k, start)
+    return xyz[idx], rgb[idx]

@@ -1,0 +1,211 @@
+"""The RiEMann policy (paper section 4.2): saliency -> ROI -> translation + rotation.
+
+``phi`` scores every point (type-0); its softmax-weighted mean is the saliency point and
+the points within ``r1`` of it form the region of interest B_ROI. On B_ROI, ``psi1`` gives
+a type-0 affordance whose softmax-weighted mean is the translation (plus, optionally, a
+type-1 offset field pooled with the same weights), and ``psi2`` gives three type-1 fields
+(a fourth for the articulated direction) that are mean-pooled within ``r2`` of the
+translation, normalised and orthogonalised by IMGS into a proper rotation.
+
+Every step uses positions only through distances or softmax-weighted means, so the whole
+policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted pose moves by ``g``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from riemann.config import PolicyConfig
+from riemann.data.batch import PointBatch, as_point_batch
+from riemann.data.pointcloud import crop_to_cube, farthest_point_sample, voxel_downsample
+from riemann.geometry import imgs, make_pose
+from riemann.nn import build_backbone, vector_irreps
+
+INPUT_IRREPS = "4x0e"  # RGB and a constant 1, so that black points still carry geometry
+
+
+@dataclass
+class PolicyOutput:
+    """Predictions for a batch of B clouds (and what the loss needs)."""
+
+    translation: torch.Tensor  # (B, 3)
+    rotation: torch.Tensor  # (B, 3, 3), proper rotations
+    direction: torch.Tensor | None  # (B, 3) unit vectors, or None
+    saliency_point: torch.Tensor  # (B, 3)
+    axes: torch.Tensor  # (B, 3, 3) normalised pooled axes as columns, before IMGS
+    saliency_logits: torch.Tensor  # (M,) one per input point
+    roi: PointBatch  # the region of interest the psi networks saw
+
+    @property
+    def pose(self) -> torch.Tensor:
+        """(B, 4, 4) predicted end-effector poses."""
+        return make_pose(self.rotation, self.translation)
+
+
+def segment_softmax(logits: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
+    """Softmax of ``logits`` (M,) within each segment (cloud) given by ``segment`` (M,)."""
+    peak = torch.full((count,), -torch.inf, dtype=logits.dtype, device=logits.device)
+    peak = peak.scatter_reduce(0, segment, logits, reduce="amax", include_self=True)
+    w = torch.exp(logits - peak[segment])
+    total = torch.zeros(count, dtype=w.dtype, device=w.device).index_add_(0, segment, w)
+    return w / total[segment]
+
+
+def segment_sum(values: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
+    """Sum of rows of ``values`` (M, ...) per segment -> (count, ...)."""
+    out = torch.zeros((count, *values.shape[1:]), dtype=values.dtype, device=values.device)
+    return out.index_add_(0, segment, values)
+
+
+def _unit(v: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
+    return v / v.norm(dim=-1, keepdim=True).clamp_min(eps)
+
+
+class RiEMannPolicy(nn.Module):
+    """SE(3)-equivariant policy: a coloured scene cloud -> target end-effector pose."""
+
+    def __init__(self, config: PolicyConfig):
+        super().__init__()
+        self.config = config
+        kind = config.backbone
+        self.saliency = build_backbone(kind, INPUT_IRREPS, "1x0e", config.saliency)
+        translation_out = "1x0e + 1x1e" if config.offset else "1x0e"
+        self.translation_net = build_backbone(
+            kind, INPUT_IRREPS, translation_out, config.translation
+        )
+        self.num_vectors = 4 if config.direction else 3
+        self.orientation = build_backbone(
+            kind, INPUT_IRREPS, vector_irreps(self.num_vectors), config.orientation
+        )
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_yaml(
+        cls, path: str | Path, overrides: dict[str, Any] | None = None
+    ) -> RiEMannPolicy:
+        """Build an untrained policy from a model YAML (see :mod:`riemann.config`)."""
+        return cls(PolicyConfig.from_yaml(path, overrides))
+
+    @classmethod
+    def load(cls, checkpoint_path: str | Path, map_location: str = "cpu") -> RiEMannPolicy:
+        """A trained policy from a training checkpoint (it carries its own configuration)."""
+        ckpt = torch.load(checkpoint_path, map_location=map_location, weights_only=True)
+        try:
+            config = PolicyConfig.from_dict(
+                ckpt["hyper_parameters"]["policy_config"], source=str(checkpoint_path)
+            )
+            state = ckpt["state_dict"]
+        except KeyError as e:
+            raise ValueError(f"{checkpoint_path}: not a RiEMann training checkpoint ({e})") from e
+        policy = cls(config)
+        prefix = "policy."
+        policy.load_state_dict({k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)})
+        return policy.eval()
+
+    # ------------------------------------------------------------------ inference
+    def forward(
+        self,
+        xyz: torch.Tensor | list[torch.Tensor],
+        rgb: torch.Tensor | list[torch.Tensor],
+        mask: torch.Tensor | None = None,
+        roi_center: torch.Tensor | None = None,
+    ) -> PolicyOutput:
+        """Run on the points exactly as given.
+
+        ``xyz``, ``rgb``: (B, N, 3) tensors (with an optional (B, N) bool ``mask`` for
+        padding) or lists of (N_i, 3). ``roi_center`` (B, 3) replaces the saliency point as
+        the ROI centre (the ground-truth translation during training); None uses phi.
+        """
+        points = as_point_batch(xyz, rgb, mask, min_points=self.config.min_roi_points)
+        dtype = points.xyz.dtype
+        B = points.num_clouds
+
+        logits = self.saliency(points.xyz, points.features(dtype), points.batch)[:, 0]
+        w_sal = segment_softmax(logits, points.batch, B)
+        saliency_point = segment_sum(w_sal[:, None] * points.xyz, points.batch, B)
+
+        centre = saliency_point.detach() if roi_center is None else roi_center.to(dtype)
+        roi = points.region(centre, self.config.r1, self.config.min_roi_points)
+        feats = roi.features(dtype)
+
+        t_out = self.translation_net(roi.xyz, feats, roi.batch)
+        w_t = segment_softmax(t_out[:, 0], roi.batch, B)
+        target_points = roi.xyz + t_out[:, 1:4] if self.config.offset else roi.xyz
+        translation = segment_sum(w_t[:, None] * target_points, roi.batch, B)
+
+        vectors = self.orientation(roi.xyz, feats, roi.batch).reshape(-1, self.num_vectors, 3)
+        near = ((roi.xyz - translation[roi.batch]).norm(dim=-1) < self.config.r2).to(dtype)
+        near_count = segment_sum(near, roi.batch, B)
+        w_pool = torch.where(near_count[roi.batch] > 0, near / near_count[roi.batch].clamp_min(1), w_t)
+        pooled = segment_sum(w_pool[:, None, None] * vectors, roi.batch, B)  # (B, V, 3)
+
+        axes = _unit(pooled[:, :3]).transpose(-1, -2)  # columns are the axes
+        return PolicyOutput(
+            translation=translation,
+            rotation=imgs(axes),
+            direction=_unit(pooled[:, 3]) if self.config.direction else None,
+            saliency_point=saliency_point,
+            axes=axes,
+            saliency_logits=logits,
+            roi=roi,
+        )
+
+    def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Crop, voxel grid and point budget of the configuration, on one raw scene."""
+        p = self.config.preprocess
+        xyz, rgb = np.asarray(xyz, dtype=np.float64), np.asarray(rgb, dtype=np.float64)
+        if p.crop_side is not None:
+            xyz, rgb = crop_to_cube(xyz, rgb, p.crop_center, p.crop_side)
+        if p.voxel_size is not None:
+            xyz, rgb = voxel_downsample(xyz, rgb, p.voxel_size)
+        if p.max_points is not None:
+            xyz, rgb = farthest_point_sample(xyz, rgb, p.max_points)
+        return xyz, rgb
+
+    @torch.no_grad()
+    def predict(self, xyz: np.ndarray, rgb: np.ndarray) -> dict[str, np.ndarray | None]:
+        """Pose (4x4) and direction ((3,) or None) for one raw scene given as numpy arrays."""
+        from riemann.data.batch import check_cloud
+
+        check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
+        xyz, rgb = self.preprocess(xyz, rgb)
+        param = next(self.parameters())
+        to = dict(dtype=param.dtype, device=param.device)
+        out = self([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
+        direction = out.direction[0].cpu().double().numpy() if out.direction is not None else None
+        return {"pose": out.pose[0].cpu().double().numpy(), "direction": direction}
+
+
+def policy_loss(
+    out: PolicyOutput,
+    target_pose: torch.Tensor,
+    target_direction: torch.Tensor | None = None,
+    axis_weight: float = 0.1,
+    position_only: bool = False,
+) -> dict[str, torch.Tensor]:
+    """Algorithm 1's loss: squared position errors of phi and psi1, squared axis errors.
+
+    ``total = MSE(saliency) + MSE(translation) + axis_weight * (MSE(axes) [+ MSE(dir)])``,
+    the weighting of the authors' code; ``position_only`` drops the axis terms (warm-up).
+    """
+    t = target_pose[:, :3, 3].to(out.translation.dtype)
+    R = target_pose[:, :3, :3].to(out.axes.dtype)
+    terms = {
+        "saliency": F.mse_loss(out.saliency_point, t),
+        "translation": F.mse_loss(out.translation, t),
+        "axes": F.mse_loss(out.axes, R),
+    }
+    orientation = terms["axes"]
+    if out.direction is not None and target_direction is not None:
+        terms["direction"] = F.mse_loss(out.direction, target_direction.to(out.direction.dtype))
+        orientation = orientation + terms["direction"]
+    total = terms["saliency"] + terms["translation"]
+    terms["total"] = total if position_only else total + axis_weight * orientation
+    return terms

@@ -1,0 +1,128 @@
+"""Radius graphs with a cap on neighbours per point.
+
+The edge set is "the ``max_neighbors`` nearest other points within ``radius``, in the same
+cloud". It depends on distances only, so it is invariant under rigid motions. Three
+implementations give the same set: torch-cluster (when installed), scipy's cKDTree
+(CPU default) and a blocked brute-force search in PyTorch (any device).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+try:  # optional compiled kernel; no wheel on PyPI, so it is never required
+    import torch_cluster
+except ImportError:  # pragma: no cover - depends on the machine
+    torch_cluster = None
+
+
+@dataclass
+class Graph:
+    """Directed edges ``src -> dst`` (messages flow from a neighbour to the centre point)."""
+
+    src: torch.Tensor  # (E,) long
+    dst: torch.Tensor  # (E,) long
+    vec: torch.Tensor  # (E, 3) pos[src] - pos[dst]
+    length: torch.Tensor  # (E,)
+    num_nodes: int
+
+    @classmethod
+    def from_edges(cls, pos: torch.Tensor, src: torch.Tensor, dst: torch.Tensor) -> Graph:
+        vec = pos[src] - pos[dst]
+        return cls(src, dst, vec, vec.norm(dim=-1), pos.shape[0])
+
+
+def _check(pos: torch.Tensor, batch: torch.Tensor | None) -> torch.Tensor:
+    if pos.ndim != 2 or pos.shape[1] != 3:
+        raise ValueError(f"pos must have shape (N, 3), got {tuple(pos.shape)}")
+    if batch is None:
+        return torch.zeros(pos.shape[0], dtype=torch.long, device=pos.device)
+    if batch.shape != pos.shape[:1]:
+        raise ValueError(f"batch must have shape ({pos.shape[0]},), got {tuple(batch.shape)}")
+    return batch
+
+
+def radius_graph_kdtree(
+    pos: torch.Tensor, radius: float, max_neighbors: int, batch: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(src, dst)`` of the capped radius graph through scipy's cKDTree, per cloud."""
+    batch = _check(pos, batch)
+    xyz = pos.detach().cpu().double().numpy()
+    b = batch.cpu().numpy()
+    srcs, dsts = [], []
+    for cloud in np.unique(b):
+        idx = np.flatnonzero(b == cloud)
+        k = min(max_neighbors + 1, len(idx))
+        dist, nbr = cKDTree(xyz[idx]).query(xyz[idx], k=k, distance_upper_bound=radius)
+        dist, nbr = dist.reshape(len(idx), k), nbr.reshape(len(idx), k)
+        centre = np.broadcast_to(np.arange(len(idx))[:, None], nbr.shape)
+        keep = np.isfinite(dist) & (nbr != centre) & (dist <= radius)
+        # The k-th slot may hold the centre itself or an extra neighbour: cap per centre.
+        keep &= np.cumsum(keep, axis=1) <= max_neighbors
+        srcs.append(idx[nbr[keep]])
+        dsts.append(idx[centre[keep]])
+    src = torch.from_numpy(np.concatenate(srcs)).to(pos.device)
+    dst = torch.from_numpy(np.concatenate(dsts)).to(pos.device)
+    return src, dst
+
+
+def radius_graph_torch(
+    pos: torch.Tensor,
+    radius: float,
+    max_neighbors: int,
+    batch: torch.Tensor | None = None,
+    block: int = 2048,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(src, dst)`` of the capped radius graph by blocked brute force (GPU friendly)."""
+    batch = _check(pos, batch)
+    p = pos.detach()
+    srcs, dsts = [], []
+    for start in range(0, p.shape[0], block):
+        q = p[start : start + block]
+        d = torch.cdist(q.double(), p.double())
+        d[batch[start : start + block, None] != batch[None, :]] = float("inf")
+        rows = torch.arange(q.shape[0], device=p.device)
+        d[rows, rows + start] = float("inf")
+        k = min(max_neighbors, p.shape[0])
+        dist, nbr = d.topk(k, dim=1, largest=False)
+        keep = dist <= radius
+        srcs.append(nbr[keep])
+        dsts.append((rows[:, None] + start).expand_as(nbr)[keep])
+    return torch.cat(srcs), torch.cat(dsts)
+
+
+def radius_graph(
+    pos: torch.Tensor, radius: float, max_neighbors: int, batch: torch.Tensor | None = None
+) -> Graph:
+    """The capped radius graph of ``pos`` (N, 3), clouds separated by ``batch`` (N,).
+
+    Uses torch-cluster when installed, the PyTorch search on GPUs, cKDTree on CPUs.
+    """
+    if torch_cluster is not None:
+        src, dst = _radius_graph_cluster(pos, radius, max_neighbors, batch)
+    elif pos.is_cuda:
+        src, dst = radius_graph_torch(pos, radius, max_neighbors, batch)
+    else:
+        src, dst = radius_graph_kdtree(pos, radius, max_neighbors, batch)
+    return Graph.from_edges(pos, src, dst)
+
+
+def _radius_graph_cluster(pos, radius, max_neighbors, batch):  # pragma: no cover
+    """torch-cluster's k-NN (nearest first), then the radius filter: the same edge set."""
+    batch = _check(pos, batch)
+    dst, src = torch_cluster.knn(pos, pos, max_neighbors + 1, batch, batch)
+    d = (pos[src] - pos[dst]).norm(dim=-1)
+    keep = (src != dst) & (d <= radius)
+    src, dst = src[keep], dst[keep]
+    # knn may return the centre plus max_neighbors others: keep the nearest max_neighbors.
+    order = torch.argsort(d[keep])
+    order = order[torch.argsort(dst[order], stable=True)]
+    src, dst = src[order], dst[order]
+    first = torch.searchsorted(dst, dst, right=False)
+    rank = torch.arange(dst.numel(), device=dst.device) - first
+    keep = rank < max_neighbors
+    return src[keep], dst[keep]

@@ -1,0 +1,123 @@
+"""Building blocks shared by the backbones: radial embedding, norm, gate, graph attention."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from e3nn import o3
+from e3nn.math import soft_one_hot_linspace
+from e3nn.nn import Gate
+from torch import nn
+
+
+class RadialEmbedding(nn.Module):
+    """Smooth basis of the edge length on [0, radius], zero at the cut-off.
+
+    Returns ``(embedding (E, basis), envelope (E,))``; the envelope goes smoothly to 0 at
+    the radius so attention weights do not jump when a neighbour enters or leaves.
+    """
+
+    def __init__(self, radius: float, basis: int):
+        super().__init__()
+        self.radius = radius
+        self.basis = basis
+
+    def forward(self, length: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        emb = soft_one_hot_linspace(
+            length, 0.0, self.radius, self.basis, basis="smooth_finite", cutoff=True
+        )
+        x = (length / self.radius).clamp(max=1.0)
+        envelope = 0.5 * (torch.cos(math.pi * x) + 1)  # 1 at 0, 0 at the radius
+        return emb * math.sqrt(self.basis), envelope
+
+
+def radial_mlp(basis: int, hidden: int, out: int) -> nn.Sequential:
+    """MLP from the radial embedding to per-edge tensor-product weights."""
+    return nn.Sequential(
+        nn.Linear(basis, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(),
+        nn.Linear(hidden, out),
+    )
+
+
+class EquivariantRMSNorm(nn.Module):
+    """Per-point norm: layer norm of the scalars, RMS norm of each degree l > 0.
+
+    Statistics are taken over channels of one point only, so the result does not depend
+    on the batch and commutes with rotations (norms of irreps are invariant).
+    """
+
+    def __init__(self, irreps: o3.Irreps, eps: float = 1e-6):
+        super().__init__()
+        self.irreps = o3.Irreps(irreps)
+        self.eps = eps
+        self.scale = nn.ParameterList([nn.Parameter(torch.ones(mul)) for mul, _ in self.irreps])
+        self.shift = nn.ParameterList(
+            [nn.Parameter(torch.zeros(mul if ir.l == 0 else 0)) for mul, ir in self.irreps]
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out = []
+        for i, ((mul, ir), sl) in enumerate(zip(self.irreps, self.irreps.slices())):
+            block = x[..., sl].reshape(*x.shape[:-1], mul, ir.dim)
+            if ir.l == 0:
+                block = block - block.mean(-2, keepdim=True)
+                rms = block.pow(2).mean(-2, keepdim=True)
+            else:
+                rms = block.pow(2).sum(-1, keepdim=True).mean(-2, keepdim=True)
+            block = block * torch.rsqrt(rms + self.eps) * self.scale[i][:, None]
+            if ir.l == 0:
+                block = block + self.shift[i][:, None]
+            out.append(block.reshape(*x.shape[:-1], mul * ir.dim))
+        return torch.cat(out, -1)
+
+
+def gated_activation(hidden: o3.Irreps) -> Gate:
+    """Gate non-linearity: SiLU on scalars, sigmoid-gated norms for degrees > 0.
+
+    Its input irreps (``gate.irreps_in``) are the scalars, one gate scalar per gated
+    irrep, then the gated irreps; its output is ``hidden``.
+    """
+    scalars = o3.Irreps([(mul, ir) for mul, ir in hidden if ir.l == 0])
+    gated = o3.Irreps([(mul, ir) for mul, ir in hidden if ir.l > 0])
+    gates = o3.Irreps([(gated.num_irreps, (0, 1))]) if gated.num_irreps else o3.Irreps("")
+    return Gate(scalars, [nn.functional.silu], gates, [torch.sigmoid] * len(gates), gated)
+
+
+def per_head_dot(
+    irreps: o3.Irreps, heads: int, query: torch.Tensor, key: torch.Tensor
+) -> torch.Tensor:
+    """Invariant attention logits: (E, irreps.dim) x2 -> (E, heads), scaled by 1/sqrt(d)."""
+    logits = 0
+    for (mul, ir), sl in zip(irreps, irreps.slices()):
+        q = query[:, sl].reshape(-1, heads, mul // heads, ir.dim)
+        k = key[:, sl].reshape(-1, heads, mul // heads, ir.dim)
+        logits = logits + (q * k).sum((-1, -2))
+    return logits / math.sqrt(irreps.dim / heads)
+
+
+def neighbour_softmax(
+    logits: torch.Tensor, envelope: torch.Tensor, dst: torch.Tensor, num_nodes: int
+) -> torch.Tensor:
+    """Softmax of (E, H) logits over the incoming edges of each node, damped by envelope."""
+    heads = logits.shape[1]
+    index = dst[:, None].expand(-1, heads)
+    peak = torch.full((num_nodes, heads), -torch.inf, dtype=logits.dtype, device=logits.device)
+    peak = peak.scatter_reduce(0, index, logits, reduce="amax", include_self=True)
+    w = torch.exp(logits - peak[dst]) * envelope[:, None]
+    total = torch.zeros_like(peak).index_add_(0, dst, w)
+    return w / total[dst].clamp_min(1e-12)
+
+
+def aggregate_heads(
+    irreps: o3.Irreps, heads: int, alpha: torch.Tensor, values: torch.Tensor,
+    dst: torch.Tensor, num_nodes: int,
+) -> torch.Tensor:
+    """Sum of attention-weighted edge values per node; head h weighs its share of channels."""
+    weighted = []
+    for (mul, ir), sl in zip(irreps, irreps.slices()):
+        v = values[:, sl].reshape(-1, heads, mul // heads, ir.dim)
+        weighted.append((v * alpha[:, :, None, None]).reshape(-1, mul * ir.dim))
+    msg = torch.cat(weighted, -1)
+    out = torch.zeros((num_nodes, irreps.dim), dtype=msg.dtype, device=msg.device)
+    return out.index_add_(0, dst, msg)
