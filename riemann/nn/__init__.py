@@ -1,5 +1,6 @@
 """Equivariant backbones behind one interface; ``build_backbone(name, ...)`` picks one."""
 
+import riemann.nn.so2  # noqa: F401  (registers the "so2" backbone)
 from riemann.nn import tp  # noqa: F401  (registers the "tp" backbone)
 from riemann.nn.backbone import (
     BACKBONES,
