@@ -23,8 +23,8 @@ from torch import nn
 from torch.nn import functional as F
 
 from riemann.config import PolicyConfig
-from riemann.data.batch import PointBatch, as_point_batch
-from riemann.data.pointcloud import crop_to_cube, farthest_point_sample, voxel_downsample
+from riemann.data.batch import PointBatch, as_point_batch, check_cloud
+from riemann.data.pointcloud import preprocess_cloud
 from riemann.geometry import imgs, make_pose
 from riemann.nn import build_backbone, vector_irreps
 
@@ -159,21 +159,14 @@ class RiEMannPolicy(nn.Module):
 
     def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Crop, voxel grid and point budget of the configuration, on one raw scene."""
-        p = self.config.preprocess
-        xyz, rgb = np.asarray(xyz, dtype=np.float64), np.asarray(rgb, dtype=np.float64)
-        if p.crop_side is not None:
-            xyz, rgb = crop_to_cube(xyz, rgb, p.crop_center, p.crop_side)
-        if p.voxel_size is not None:
-            xyz, rgb = voxel_downsample(xyz, rgb, p.voxel_size)
-        if p.max_points is not None:
-            xyz, rgb = farthest_point_sample(xyz, rgb, p.max_points)
-        return xyz, rgb
+        return preprocess_cloud(
+            np.asarray(xyz, dtype=np.float64), np.asarray(rgb, dtype=np.float64),
+            self.config.preprocess,
+        )
 
     @torch.no_grad()
     def predict(self, xyz: np.ndarray, rgb: np.ndarray) -> dict[str, np.ndarray | None]:
         """Pose (4x4) and direction ((3,) or None) for one raw scene given as numpy arrays."""
-        from riemann.data.batch import check_cloud
-
         check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
         xyz, rgb = self.preprocess(xyz, rgb)
         param = next(self.parameters())

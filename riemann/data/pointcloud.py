@@ -5,7 +5,12 @@ All functions take and return numpy arrays: ``xyz`` (N, 3) float, ``rgb`` (N, 3)
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from riemann.config import PreprocessConfig
 
 
 def crop_to_cube(
@@ -62,3 +67,17 @@ def farthest_point_sample(
     """Down-sample to ``k`` points by farthest-point sampling (all points if fewer)."""
     idx = farthest_point_indices(xyz, k, start)
     return xyz[idx], rgb[idx]
+
+
+def preprocess_cloud(
+    xyz: np.ndarray, rgb: np.ndarray, config: PreprocessConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Crop, voxel grid and farthest-point budget of ``config``, in that order; the same
+    in training (the DataModule) and at inference (``RiEMannPolicy.predict``)."""
+    if config.crop_side is not None:
+        xyz, rgb = crop_to_cube(xyz, rgb, config.crop_center, config.crop_side)
+    if config.voxel_size is not None:
+        xyz, rgb = voxel_downsample(xyz, rgb, config.voxel_size)
+    if config.max_points is not None:
+        xyz, rgb = farthest_point_sample(xyz, rgb, config.max_points)
+    return xyz, rgb

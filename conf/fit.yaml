@@ -1,0 +1,40 @@
+# The embedded default of `python -m riemann.fit`: the CPU preset on synthetic mug-handle
+# demonstrations (generated on first use), a few minutes on a 2-core CPU.
+seed_everything: 0
+trainer:
+  max_epochs: 40
+  accelerator: auto
+  devices: 1
+  log_every_n_steps: 5
+  default_root_dir: outputs/fit
+  logger:
+    - class_path: lightning.pytorch.loggers.CSVLogger
+      init_args: {save_dir: outputs/fit, name: csv}
+    - class_path: lightning.pytorch.loggers.WandbLogger
+      init_args: {save_dir: outputs/fit, project: riemann, offline: true}
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args:
+        dirpath: outputs/fit/checkpoints
+        monitor: val/geodesic
+        mode: min
+        save_last: true
+        filename: "best-{epoch:03d}"
+model:
+  model_config: conf/model/cpu.yaml
+  lr_saliency: 1.0e-3
+  lr_translation: 5.0e-4
+  lr_orientation: 5.0e-4
+  lr_step_epochs: 30
+  axis_weight: 0.1
+  position_warmup_epochs: 1
+  roi_reference: ground_truth
+data:
+  root: data
+  task: synthetic_mug
+  stage: grasp_handle
+  setting: T
+  synthetic_episodes: 12
+  val_fraction: 0.2
+  batch_size: 2
+  augment: true

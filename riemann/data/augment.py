@@ -1,0 +1,39 @@
+"""Colour augmentations of paper appendix A.4 (geometry is never augmented: the network
+is equivariant, so pose augmentation would teach it nothing)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.colors import hsv_to_rgb, rgb_to_hsv
+
+
+@dataclass(frozen=True)
+class ColorAugmentation:
+    """Jitter, drop-out and an HSV transform of per-point colours in [0, 1].
+
+    ``jitter_std``: Gaussian noise on every channel; ``drop_fraction``: share of points
+    whose colour is set to zero; ``hue``: largest hue shift (fraction of the colour
+    circle); ``saturation`` and ``brightness``: largest scale factors (a factor f is drawn
+    log-uniformly in [1/f, f]); ``hsv_probability``: how often the HSV transform applies.
+    """
+
+    jitter_std: float = 0.005
+    drop_fraction: float = 0.3
+    hue: float = 0.4
+    saturation: float = 1.5
+    brightness: float = 2.0
+    hsv_probability: float = 0.5
+
+    def __call__(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        out = np.asarray(rgb, dtype=np.float64)
+        if rng.random() < self.hsv_probability:
+            hsv = rgb_to_hsv(np.clip(out, 0, 1))
+            hsv[:, 0] = (hsv[:, 0] + rng.uniform(-self.hue, self.hue)) % 1.0
+            hsv[:, 1] *= np.exp(rng.uniform(-np.log(self.saturation), np.log(self.saturation)))
+            hsv[:, 2] *= np.exp(rng.uniform(-np.log(self.brightness), np.log(self.brightness)))
+            out = hsv_to_rgb(np.clip(hsv, 0, 1))
+        out = out + rng.normal(0, self.jitter_std, size=out.shape)
+        out[rng.random(len(out)) < self.drop_fraction] = 0
+        return np.clip(out, 0, 1).astype(np.float32)

@@ -1,0 +1,144 @@
+"""Demonstrations as a Lightning DataModule: split by episode, pre-processed once,
+colour-augmented per sample, batched as lists of clouds of different sizes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from riemann.config import PreprocessConfig
+from riemann.data.augment import ColorAugmentation
+from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
+from riemann.data.pointcloud import preprocess_cloud
+from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
+
+
+@dataclass
+class Sample:
+    xyz: np.ndarray
+    rgb: np.ndarray
+    pose: np.ndarray
+    direction: np.ndarray | None
+
+
+class DemoDataset(Dataset):
+    """Pre-processed demonstrations in memory; colour augmentation when ``augment``."""
+
+    def __init__(
+        self, demos: list[Demo], preprocess: PreprocessConfig, augment: ColorAugmentation | None
+    ):
+        self.samples = [
+            Sample(*preprocess_cloud(d.xyz, d.rgb, preprocess), d.pose, d.direction) for d in demos
+        ]
+        self.augment = augment
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        s = self.samples[i]
+        rgb = s.rgb
+        if self.augment is not None:
+            # Drawn from torch's generator, which Lightning seeds (per worker, too).
+            rng = np.random.default_rng(int(torch.randint(2**31, ())))
+            rgb = self.augment(rgb, rng)
+        item = {
+            "xyz": torch.as_tensor(s.xyz, dtype=torch.float32),
+            "rgb": torch.as_tensor(rgb, dtype=torch.float32),
+            "pose": torch.as_tensor(s.pose, dtype=torch.float64),
+        }
+        if s.direction is not None:
+            item["direction"] = torch.as_tensor(s.direction, dtype=torch.float64)
+        return item
+
+
+def collate_clouds(items: list[dict[str, Any]]) -> dict[str, Any]:
+    """Clouds stay a list (sizes differ); poses and directions are stacked."""
+    batch = {
+        "xyz": [it["xyz"] for it in items],
+        "rgb": [it["rgb"] for it in items],
+        "pose": torch.stack([it["pose"] for it in items]),
+    }
+    if all("direction" in it for it in items):
+        batch["direction"] = torch.stack([it["direction"] for it in items])
+    return batch
+
+
+class RiEMannDataModule(L.LightningDataModule):
+    """Demos of one task stage from ``<root>/<task>/<stage>/<setting>/``.
+
+    Validation episodes are the last ``val_fraction`` of the files (whole episodes, never
+    split), or every file of ``val_setting`` when given. With ``synthetic_episodes > 0``
+    and no files yet, synthetic demos (seeds 0..n-1) are generated first, so training runs
+    out of the box.
+    """
+
+    def __init__(
+        self,
+        root: str = "data",
+        task: str = TASK,
+        stage: str = STAGE,
+        setting: str = "T",
+        val_setting: str | None = None,
+        episodes: int | None = None,
+        val_fraction: float = 0.2,
+        batch_size: int = 2,
+        num_workers: int = 0,
+        augment: bool = True,
+        synthetic_episodes: int = 0,
+        preprocess: dict[str, Any] | None = None,
+    ):
+        super().__init__()
+        if not 0 <= val_fraction < 1:
+            raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
+        self.save_hyperparameters()
+        self.preprocess = PreprocessConfig(
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in (preprocess or {}).items()}
+        )
+
+    def _directory(self, setting: str) -> Path:
+        h = self.hparams
+        return demo_dir(h.root, h.task, h.stage, setting)
+
+    def prepare_data(self) -> None:
+        h = self.hparams
+        directory = self._directory(h.setting)
+        if h.synthetic_episodes > 0 and not any(directory.glob("*.npz")):
+            if h.task != TASK:
+                raise ValueError(f"synthetic demos exist for task {TASK!r} only, not {h.task!r}")
+            write_synthetic_demos(directory, range(h.synthetic_episodes), rotation="z90")
+
+    def setup(self, stage: str | None = None) -> None:
+        h = self.hparams
+        files = list_demos(self._directory(h.setting))
+        if h.val_setting is not None:
+            train_files, val_files = files, list_demos(self._directory(h.val_setting))
+        else:
+            n_val = max(1, round(h.val_fraction * len(files))) if h.val_fraction > 0 else 0
+            if n_val >= len(files):
+                raise ValueError(f"{self._directory(h.setting)}: {len(files)} episode(s) are "
+                                 "too few to hold out a validation split")
+            train_files, val_files = files[: len(files) - n_val], files[len(files) - n_val :]
+        if h.episodes is not None:
+            train_files = train_files[: h.episodes]
+        aug = ColorAugmentation() if h.augment else None
+        self.train_set = DemoDataset([read_demo(f) for f in train_files], self.preprocess, aug)
+        self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
+
+    def train_dataloader(self) -> DataLoader:
+        return DataLoader(
+            self.train_set, batch_size=self.hparams.batch_size, shuffle=True,
+            num_workers=self.hparams.num_workers, collate_fn=collate_clouds,
+        )
+
+    def val_dataloader(self) -> DataLoader:
+        return DataLoader(
+            self.val_set, batch_size=self.hparams.batch_size, shuffle=False,
+            num_workers=self.hparams.num_workers, collate_fn=collate_clouds,
+        )

@@ -1,0 +1,98 @@
+"""Synthetic demonstrations: a procedural mug as points on a table, a handle grasp target.
+
+For tests and smoke runs without the simulator. The mug comes from
+:mod:`riemann.assets` (the same meshes the simulator builds). The target grasps the
+upper arc of the handle from above, which is fixed in the mug's frame, so it moves
+exactly with the mug. Two pose distributions:
+
+* ``"z90"``: upright on the table, rotated about z by up to 90 degrees (setting T),
+* ``"so3"``: an arbitrary 3D rotation, lowered until it rests on the table (setting NP).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+from tqdm import tqdm
+
+from riemann.assets.mug import TRAIN_MUGS, MugParams, handle_path, mug_surface
+from riemann.data.demo import Demo, demo_filename, write_demo
+from riemann.data.pointcloud import farthest_point_sample
+
+TASK, STAGE = "synthetic_mug", "grasp_handle"
+SETTINGS = {"z90": "T", "so3": "NP"}
+TABLE_COLOR = (0.55, 0.5, 0.45)
+
+
+def handle_grasp(mug: MugParams) -> np.ndarray:
+    """Grasp pose in the mug frame (4x4): on the handle's centre line, a third of the way
+    along it from the top, approaching straight down, fingers closing along y."""
+    path = handle_path(mug)
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    s = np.concatenate([[0], np.cumsum(seg)])
+    point = np.array([np.interp(s[-1] / 3, s, path[:, i]) for i in range(3)])
+    T = np.eye(4)
+    # columns: x = y cross z, y = closing axis (world y), z = approach axis (down).
+    T[:3, :3] = np.array([[-1.0, 0, 0], [0, 1, 0], [0, 0, -1]])
+    T[:3, 3] = point
+    return T
+
+
+def object_pose(rng: np.random.Generator, rotation: str, mug_points: np.ndarray) -> np.ndarray:
+    """Mug pose in the world: random placement near the table centre, resting on z = 0."""
+    if rotation == "z90":
+        R = Rotation.from_euler("z", rng.uniform(0, np.pi / 2)).as_matrix()
+    elif rotation == "so3":
+        R = Rotation.random(random_state=rng).as_matrix()
+    else:
+        raise ValueError(f"rotation must be one of {sorted(SETTINGS)}, got {rotation!r}")
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:2, 3] = rng.uniform(-0.08, 0.08, size=2)
+    T[2, 3] = -(mug_points @ R.T)[:, 2].min()  # lowest point touches the table
+    return T
+
+
+def synthetic_demo(
+    seed: int,
+    rotation: str = "z90",
+    mug: MugParams = TRAIN_MUGS["blue"],
+    num_points: int = 1024,
+    table_half_size: float = 0.2,
+) -> Demo:
+    """One scene: ``num_points`` farthest-point samples of the mug and the table top."""
+    rng = np.random.default_rng(seed)
+    mug_xyz, mug_rgb = mug_surface(mug, n=3 * num_points, seed=seed)
+    T = object_pose(rng, rotation, mug_xyz)
+    mug_xyz = mug_xyz @ T[:3, :3].T + T[:3, 3]
+    table_xyz = np.zeros((3 * num_points, 3))
+    table_xyz[:, :2] = rng.uniform(-table_half_size, table_half_size, size=(3 * num_points, 2))
+    table_rgb = np.clip(TABLE_COLOR + rng.normal(0, 0.03, size=table_xyz.shape), 0, 1)
+    xyz = np.concatenate([mug_xyz, table_xyz]).astype(np.float32)
+    rgb = np.concatenate([mug_rgb, table_rgb]).astype(np.float32)
+    xyz, rgb = farthest_point_sample(xyz, rgb, num_points, start=int(rng.integers(len(xyz))))
+    meta = {
+        "task": TASK,
+        "stage": STAGE,
+        "setting": SETTINGS[rotation],
+        "seed": seed,
+        "objects": {"mug": {"instance": mug.name, "pose": T.tolist()}},
+    }
+    return Demo(xyz=xyz, rgb=rgb, pose=T @ handle_grasp(mug), meta=meta)
+
+
+def write_synthetic_demos(
+    out_dir: str | Path, seeds: Iterable[int], rotation: str = "z90", num_points: int = 1024
+) -> list[Path]:
+    """Write one demo file per seed into ``out_dir`` (skipping files already there)."""
+    out_dir = Path(out_dir)
+    paths = []
+    for seed in tqdm(list(seeds), desc=f"synthetic demos ({rotation})", leave=False):
+        path = out_dir / demo_filename(seed)
+        if not path.exists():
+            write_demo(path, synthetic_demo(seed, rotation, num_points=num_points))
+        paths.append(path)
+    return paths

@@ -1,0 +1,89 @@
+"""LightningModule around the policy: Algorithm 1's loss, per-network learning rates,
+the position-only warm-up, and validation by SE(3) geodesic distance."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import lightning as L
+import torch
+
+from riemann.config import PolicyConfig
+from riemann.geometry import geodesic_distance, rotation_angle
+from riemann.model import PolicyOutput, RiEMannPolicy, policy_loss
+
+
+def _plain(value: Any) -> Any:
+    """Tuples to lists, recursively, so the configuration reads back from YAML as written."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+class RiEMannModule(L.LightningModule):
+    """Trains :class:`RiEMannPolicy`; the checkpoint carries the resolved policy config.
+
+    ``roi_reference``: the ROI centre in training, ``"ground_truth"`` (the authors' code)
+    or ``"saliency"`` (phi's prediction, as at inference). Validation always uses phi.
+    """
+
+    def __init__(
+        self,
+        model_config: str = "conf/model/cpu.yaml",
+        model_overrides: dict[str, Any] | None = None,
+        lr_saliency: float = 1e-3,
+        lr_translation: float = 5e-4,
+        lr_orientation: float = 5e-4,
+        lr_step_epochs: int = 50,
+        lr_gamma: float = 0.5,
+        axis_weight: float = 0.1,
+        position_warmup_epochs: int = 1,
+        roi_reference: Literal["ground_truth", "saliency"] = "ground_truth",
+    ):
+        super().__init__()
+        config = PolicyConfig.from_yaml(model_config, model_overrides)
+        self.save_hyperparameters()
+        self.hparams["policy_config"] = _plain(config.to_dict())
+        self.policy = RiEMannPolicy(config)
+
+    def forward(self, batch: dict[str, Any], use_ground_truth_roi: bool) -> PolicyOutput:
+        centre = batch["pose"][:, :3, 3] if use_ground_truth_roi else None
+        return self.policy(batch["xyz"], batch["rgb"], roi_center=centre)
+
+    def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
+        h = self.hparams
+        out = self(batch, use_ground_truth_roi=h.roi_reference == "ground_truth")
+        terms = policy_loss(
+            out, batch["pose"], batch.get("direction"), h.axis_weight,
+            position_only=self.current_epoch < h.position_warmup_epochs,
+        )
+        bs = len(batch["xyz"])
+        self.log_dict({f"train/{k}": v for k, v in terms.items()}, batch_size=bs, prog_bar=False)
+        self.log("train/loss", terms["total"], batch_size=bs, prog_bar=True)
+        return terms["total"]
+
+    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
+        out = self(batch, use_ground_truth_roi=False)
+        target = batch["pose"].to(out.translation.dtype)
+        bs = len(batch["xyz"])
+        metrics = {
+            "val/geodesic": geodesic_distance(target, out.pose).mean(),
+            "val/translation_error": (out.translation - target[:, :3, 3]).norm(dim=-1).mean(),
+            "val/rotation_error_deg": rotation_angle(target[:, :3, :3], out.rotation).mean()
+            * 180 / math.pi,
+            "val/saliency_error": (out.saliency_point - target[:, :3, 3]).norm(dim=-1).mean(),
+        }
+        self.log_dict(metrics, batch_size=bs, prog_bar=True)
+
+    def configure_optimizers(self):
+        h = self.hparams
+        optimizer = torch.optim.Adam([
+            {"params": self.policy.saliency.parameters(), "lr": h.lr_saliency},
+            {"params": self.policy.translation_net.parameters(), "lr": h.lr_translation},
+            {"params": self.policy.orientation.parameters(), "lr": h.lr_orientation},
+        ])
+        scheduler = torch.optim.lr_scheduler.StepLR(optimizer, h.lr_step_epochs, h.lr_gamma)
+        return [optimizer], [scheduler]
