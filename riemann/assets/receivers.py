@@ -87,14 +87,14 @@ class ShelfParams:
     """An open-front box shelf with two support rails on its bottom board."""
 
     name: str = "shelf"
-    width: float = 0.46  # along x
-    depth: float = 0.34  # along y
+    width: float = 0.38  # along x
+    depth: float = 0.3  # along y
     height: float = 0.32  # outer height
     board: float = 0.016
-    support_offset: float = 0.085  # rail centres at y = +-offset
+    support_offset: float = 0.05  # rail centres at y = +-offset: under the wings, below the CoM
     support_width: float = 0.016
     support_height: float = 0.035
-    support_length: float = 0.3
+    support_length: float = 0.28
     color: Color = (0.82, 0.78, 0.7)
     support_color: Color = (0.35, 0.35, 0.4)
 

@@ -1,0 +1,159 @@
+"""The environment: one episode of one task in one setting, built from a seed.
+
+``make(task, setting, seed)`` samples the layout, builds the SAPIEN scene (ring table,
+Panda, objects, floating hand, six cameras), lets dropped objects settle, and re-draws the
+layout (``attempt`` 1, 2, ...) while the expert's first action would be infeasible, as the
+paper excludes cases without a collision-free motion (appendix A.5). Stages run in order
+and the scene carries its state from one stage to the next.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from riemann.geometry import rigid_transform_error
+from riemann.sim.builder import build_actor, create_scene
+from riemann.sim.cameras import CameraRig
+from riemann.sim.robot import FloatingGripper, load_panda_arm
+from riemann.sim.settings import STAGES, check_task_setting, sample_layout
+from riemann.sim.table import table_parts
+from riemann.sim.tasks import TASK_CLASSES, Direction, Task, TurnFaucet, instance_names
+
+MAX_ATTEMPTS = 25
+
+
+class ExpertDirection:
+    """The expert's closed-loop opening direction for ``turn``: it reads the handle's
+    state from the simulator, so ``execute`` renders no frame for it."""
+
+    uses_observation = False
+
+    def __init__(self, task: TurnFaucet) -> None:
+        self.task = task
+
+    def __call__(self, xyz=None, rgb=None) -> np.ndarray:
+        return self.task.opening_direction()
+
+
+class Env:
+    """One episode. Use :func:`make`; see the module docstring."""
+
+    def __init__(
+        self, task: str, setting: str, seed: int, n_points: int = 8192, user_mesh: str | None = None
+    ) -> None:
+        check_task_setting(task, setting)
+        self.task_name, self.setting, self.seed = task, setting, int(seed)
+        self.stages: tuple[str, ...] = STAGES[task]
+        self.n_points = n_points
+        self._done: list[str] = []
+        reasons = []
+        for attempt in range(MAX_ATTEMPTS):
+            layout = sample_layout(task, setting, seed, instance_names(task), attempt)
+            self._build(layout, user_mesh)
+            why = self.task.resting() or self.task.feasible()
+            if why is None:
+                self.attempt = attempt
+                return
+            reasons.append(why)
+        raise RuntimeError(
+            f"{task}/{setting} seed {seed}: no feasible layout in "
+            f"{MAX_ATTEMPTS} attempts (last: {reasons[-1]})"
+        )
+
+    def _build(self, layout, user_mesh) -> None:
+        self.scene = create_scene()
+        self.table = build_actor(self.scene, table_parts(), "table", np.eye(4), "static")
+        self.arm = load_panda_arm(self.scene)
+        self.gripper = FloatingGripper(self.scene)
+        self.task: Task = TASK_CLASSES[layout.task](self.scene, layout, self.gripper, user_mesh)
+        dropped = layout.target.rotation is not None or bool(layout.distractors)
+        self.task.settle(360 if dropped else 60)
+        self.rig = CameraRig(self.scene, self.n_points)
+        self.layout = layout
+
+    # -- the API -----------------------------------------------------------------------
+    def observe(self) -> tuple[np.ndarray, np.ndarray]:
+        """The fused scene cloud: ``xyz`` and ``rgb``, float32 (N, 3), world frame."""
+        cloud = self.rig.observe()
+        return cloud.xyz, cloud.rgb
+
+    def observe_labelled(self):
+        """The cloud with per-point actor ids (:class:`riemann.sim.cameras.Cloud`)."""
+        return self.rig.observe()
+
+    @property
+    def target_id(self) -> int:
+        """Renderer id of the target object (the faucet: base and handle ids)."""
+        return self.task.target_entity.per_scene_id
+
+    def target_ids(self) -> set[int]:
+        """All renderer ids that belong to the target object."""
+        if isinstance(self.task, TurnFaucet):
+            return {li.entity.per_scene_id for li in self.task.faucet.get_links()}
+        return {self.target_id}
+
+    def _check_stage(self, stage: str) -> None:
+        if stage not in self.stages:
+            raise ValueError(
+                f"{self.task_name}: unknown stage {stage!r}; expected one of "
+                f"{', '.join(self.stages)}"
+            )
+
+    def expert(self, stage: str) -> dict:
+        """The expert's target for ``stage``: ``{"pose": (4, 4), "direction": (3,) | None}``."""
+        self._check_stage(stage)
+        out = self.task.expert(stage)
+        return {"pose": np.asarray(out["pose"], dtype=np.float64), "direction": out["direction"]}
+
+    def expert_direction(self) -> ExpertDirection:
+        """A closed-loop expert direction for ``execute("turn", ...)`` (Turn Faucet only)."""
+        if not isinstance(self.task, TurnFaucet):
+            raise ValueError(f"{self.task_name} has no direction; only turn_faucet does")
+        return ExpertDirection(self.task)
+
+    def execute(self, stage: str, pose: np.ndarray, direction: Direction | None = None) -> dict:
+        """Execute ``pose`` (and ``direction``) for ``stage`` in physics.
+
+        Returns ``{"success": bool, "reason": str}``. For ``turn``, ``direction`` may be a
+        callable ``(xyz, rgb) -> (3,)``, called with a fresh observation every control step.
+        """
+        self._check_stage(stage)
+        pose = np.asarray(pose, dtype=np.float64)
+        why = rigid_transform_error(pose)
+        if why is not None:
+            raise ValueError(f"{self.task_name} {stage}: pose must be a rigid 4x4 transform: {why}")
+        expected = self.stages[len(self._done)] if len(self._done) < len(self.stages) else None
+        if stage != expected:
+            raise ValueError(
+                f"{self.task_name}: stages run in order {self.stages}; expected "
+                f"{expected!r}, got {stage!r}"
+            )
+        self._done.append(stage)
+        if isinstance(self.task, TurnFaucet):
+            observe = None
+            if callable(direction) and getattr(direction, "uses_observation", True):
+                observe = self.observe
+            return self.task.execute(stage, pose, direction, observe)
+        return self.task.execute(stage, pose, direction)
+
+    def meta(self, stage: str) -> dict:
+        """Demonstration metadata of ``stage``: task, setting, seed, instances and poses."""
+        return {
+            "task": self.task_name,
+            "stage": stage,
+            "setting": self.setting,
+            "seed": self.seed,
+            "attempt": self.attempt,
+            **self.task.meta(),
+        }
+
+
+def make(
+    task: str, setting: str, seed: int, n_points: int = 8192, user_mesh: str | None = None
+) -> Env:
+    """Build the episode ``seed`` of ``task`` in ``setting`` (see :class:`Env`).
+
+    ``user_mesh``: a mesh file to use as the target object (Mug on Rack, Plane on Shelf),
+    in the canonical frame of that object (see :mod:`riemann.assets`).
+    """
+    return Env(task, setting, seed, n_points=n_points, user_mesh=user_mesh)

@@ -1,0 +1,144 @@
+"""The Franka Panda at the table centre and the floating Panda hand that executes actions.
+
+The arm (``panda_v2.urdf``) stands at the world origin in a fixed ready pose facing the
+semicircle: it is part of the scene and of the point cloud, but its collision shapes are
+switched off, since the floating hand stands in for it (paper appendix A.5 uses pre-defined
+pre-poses "to eliminate the unnecessary influence of the motion planners").
+
+The floating hand (``panda_v2_gripper.urdf``: three prismatic and three revolute root
+joints, then the hand and two fingers) has a fixed root whose pose this module re-sets at
+the start of every straight-line motion to the motion's orientation, so the rotary joints
+stay near zero (far from the Euler-angle singularity) and only the prismatic drives move.
+
+End-effector pose convention: the pose is the tool centre point (TCP) frame, 0.1034 m from
+the hand's flange along the approach axis, between the fingertip pads; its axes are the
+hand's (column 2 approach, column 1 finger closing), as in :mod:`riemann.geometry`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sapien
+
+from riemann.sim.builder import robot_asset_dir, to_matrix, to_sapien
+
+TCP_OFFSET = 0.1034
+FINGER_OPEN = 0.04
+FINGER_CLOSED_TARGET = -0.01  # squeeze: the drive pushes past contact
+PARK = np.array([0.0, 0.0, 3.0])  # far above the 2 m crop cube: out of every cloud
+READY_QPOS = np.array([np.pi / 2, -0.6, 0.0, -2.3, 0.0, 1.75, 0.785, 0.04, 0.04])
+
+
+def load_panda_arm(scene: sapien.Scene) -> sapien.physx.PhysxArticulation:
+    """The Panda arm at the origin, fixed in its ready pose, visible, colliding with nothing."""
+    loader = scene.create_urdf_loader()
+    loader.fix_root_link = True
+    arm = loader.load(str(robot_asset_dir() / "panda_v2.urdf"))
+    arm.set_name("panda_arm")
+    for link in arm.get_links():
+        link.disable_gravity = True
+        for shape in link.get_collision_shapes():
+            shape.set_collision_groups([0, 0, 0, 0])
+    for joint, q in zip(arm.get_active_joints(), READY_QPOS, strict=True):
+        joint.set_drive_properties(stiffness=1e4, damping=1e3)
+        joint.set_drive_target(q)
+    arm.set_qpos(READY_QPOS)
+    return arm
+
+
+class FloatingGripper:
+    """A floating Panda hand driven along straight lines at fixed orientation."""
+
+    def __init__(self, scene: sapien.Scene) -> None:
+        loader = scene.create_urdf_loader()
+        loader.fix_root_link = True
+        self.scene = scene
+        self.art = loader.load(str(robot_asset_dir() / "panda_v2_gripper.urdf"))
+        self.art.set_name("gripper")
+        joints = self.art.get_active_joints()
+        self.root_joints, self.fingers = joints[:6], joints[6:]
+        for link in self.art.get_links():
+            link.disable_gravity = True
+        for j in self.root_joints[:3]:
+            j.set_friction(0.0)
+            j.set_drive_properties(stiffness=4000.0, damping=400.0, force_limit=200.0)
+        for j in self.root_joints[3:]:
+            j.set_friction(0.0)
+            j.set_drive_properties(stiffness=2000.0, damping=200.0, force_limit=200.0)
+        for j in self.fingers:
+            j.set_friction(0.0)
+            j.set_drive_properties(stiffness=1000.0, damping=60.0, force_limit=60.0)
+        self.tcp_link = next(li for li in self.art.get_links() if li.name == "panda_hand_tcp")
+        self.finger_links = [li for li in self.art.get_links() if "finger" in li.name]
+        self.hand_links = [li for li in self.art.get_links() if li.name.startswith("panda_")]
+        self._rotation = np.eye(3)
+        self._target = np.zeros(3)
+        self._finger = FINGER_OPEN
+        self.park()
+
+    # -- poses -------------------------------------------------------------------------
+    def tcp_pose(self) -> np.ndarray:
+        """The current TCP pose in the world: (4, 4)."""
+        return to_matrix(self.tcp_link.entity_pose)
+
+    def _hand_position(self, tcp: np.ndarray) -> np.ndarray:
+        return tcp[:3, 3] - TCP_OFFSET * tcp[:3, 2]
+
+    def teleport(self, tcp: np.ndarray, finger: float | None = None) -> None:
+        """Put the hand at TCP pose ``tcp`` at once (no physics in between)."""
+        self._rotation = tcp[:3, :3].copy()
+        root = np.eye(4)
+        root[:3, :3] = self._rotation
+        self.art.set_root_pose(to_sapien(root))
+        self._target = self._rotation.T @ self._hand_position(tcp)
+        if finger is not None:
+            self._finger = finger
+        q = np.concatenate([self._target, np.zeros(3), [max(self._finger, 0.0)] * 2])
+        self.art.set_qpos(q)
+        self.art.set_qvel(np.zeros_like(q))
+        self._apply_targets()
+
+    def park(self) -> None:
+        """Move the hand far above the table, out of the cameras' crop."""
+        tcp = np.eye(4)
+        tcp[:3, 3] = PARK
+        self.teleport(tcp, FINGER_OPEN)
+
+    def _apply_targets(self) -> None:
+        for j, q in zip(self.root_joints, [*self._target, 0.0, 0.0, 0.0], strict=True):
+            j.set_drive_target(float(q))
+        for j in self.fingers:
+            j.set_drive_target(float(self._finger))
+
+    # -- motion ------------------------------------------------------------------------
+    def move_to(self, position: np.ndarray, speed: float = 0.25, settle: int = 40) -> float:
+        """Drive the TCP in a straight line to world ``position`` at the current orientation.
+
+        Returns the remaining distance (m) between the TCP and ``position`` after the
+        motion and ``settle`` extra steps: large when something blocked the hand.
+        """
+        start = self._target.copy()
+        goal = self._rotation.T @ (np.asarray(position) - TCP_OFFSET * self._rotation[:, 2])
+        dt = self.scene.get_timestep()
+        n = max(1, int(np.ceil(np.linalg.norm(goal - start) / (speed * dt))))
+        for i in range(1, n + 1):
+            self._target = start + (goal - start) * i / n
+            self._apply_targets()
+            self.scene.step()
+        self.step(settle)
+        return float(np.linalg.norm(self.tcp_pose()[:3, 3] - position))
+
+    def set_fingers(self, target: float, steps: int = 60) -> None:
+        """Drive both fingers towards ``target`` (0.04 open, negative squeezes) and wait."""
+        self._finger = target
+        self._apply_targets()
+        self.step(steps)
+
+    def finger_width(self) -> float:
+        """Current opening of each finger (m)."""
+        return float(np.mean([self.art.get_qpos()[6], self.art.get_qpos()[7]]))
+
+    def step(self, n: int) -> None:
+        """Advance the simulation ``n`` steps with the current drive targets."""
+        for _ in range(n):
+            self.scene.step()
