@@ -98,9 +98,7 @@ class RiEMannPolicy(nn.Module):
         """A trained policy from a training checkpoint (it carries its own configuration)."""
         ckpt = torch.load(checkpoint_path, map_location=map_location, weights_only=True)
         try:
-            config = PolicyConfig.from_dict(
-                ckpt["hyper_parameters"]["policy_config"], source=str(checkpoint_path)
-            )
+            config = PolicyConfig.from_dict(ckpt["policy_config"], source=str(checkpoint_path))
             state = ckpt["state_dict"]
         except KeyError as e:
             raise ValueError(f"{checkpoint_path}: not a RiEMann training checkpoint ({e})") from e

@@ -46,8 +46,11 @@ class RiEMannModule(L.LightningModule):
         super().__init__()
         config = PolicyConfig.from_yaml(model_config, model_overrides)
         self.save_hyperparameters()
-        self.hparams["policy_config"] = _plain(config.to_dict())
         self.policy = RiEMannPolicy(config)
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        # The resolved configuration travels with the weights: load() needs no YAML file.
+        checkpoint["policy_config"] = _plain(self.policy.config.to_dict())
 
     def forward(self, batch: dict[str, Any], use_ground_truth_roi: bool) -> PolicyOutput:
         centre = batch["pose"][:, :3, 3] if use_ground_truth_roi else None

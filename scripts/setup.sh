@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 stamp=.venv/.setup-stamp
-want=$(cat pyproject.toml scripts/setup.sh scripts/system-packages.sh | sha256sum | cut -c1-16)
+want=$(cat pyproject.toml scripts/*.sh | sha256sum | cut -c1-16)
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
     exit 0
 fi
@@ -24,4 +24,5 @@ if ! $py -c "import torch" 2>/dev/null; then
     $py -m pip install -q "${RIEMANN_TORCH:-torch==2.13.0}"
 fi
 $py -m pip install -q -e ".[dev]"
+PYTHON=$py bash scripts/setup-sim.sh
 echo "$want" >"$stamp"

@@ -1,0 +1,113 @@
+"""The policy's public API: shapes, proper rotations, batching, predict, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from riemann import PolicyConfig, RiEMannPolicy
+
+
+@pytest.fixture(scope="module")
+def policy() -> RiEMannPolicy:
+    torch.manual_seed(0)
+    return RiEMannPolicy.from_yaml("conf/model/cpu.yaml", {"direction": True}).eval()
+
+
+def cloud(n=200, seed=0):
+    rng = np.random.default_rng(seed)
+    return (0.2 * rng.random((n, 3))).astype(np.float32), rng.random((n, 3)).astype(np.float32)
+
+
+def test_outputs_and_dtype(policy):
+    xyz, rgb = cloud()
+    with torch.no_grad():
+        out = policy(torch.from_numpy(xyz)[None], torch.from_numpy(rgb)[None])
+    assert out.translation.shape == (1, 3) and out.rotation.shape == (1, 3, 3)
+    assert out.direction.shape == (1, 3) and out.saliency_point.shape == (1, 3)
+    assert out.translation.dtype == torch.float32
+    assert torch.allclose(torch.linalg.det(out.rotation), torch.ones(1), atol=1e-5)
+
+
+def test_padding_mask_equals_list_of_clouds(policy):
+    (x1, c1), (x2, c2) = cloud(150, 1), cloud(220, 2)
+    xyz = torch.zeros(2, 220, 3)
+    rgb = torch.zeros(2, 220, 3)
+    mask = torch.zeros(2, 220, dtype=torch.bool)
+    xyz[0, :150], rgb[0, :150], mask[0, :150] = torch.from_numpy(x1), torch.from_numpy(c1), True
+    xyz[1], rgb[1], mask[1] = torch.from_numpy(x2), torch.from_numpy(c2), True
+    with torch.no_grad():
+        padded = policy(xyz, rgb, mask)
+        listed = policy([torch.from_numpy(x1), torch.from_numpy(x2)],
+                        [torch.from_numpy(c1), torch.from_numpy(c2)])
+        alone = policy([torch.from_numpy(x2)], [torch.from_numpy(c2)])
+    assert torch.allclose(padded.translation, listed.translation, atol=1e-6)
+    assert torch.allclose(padded.rotation, listed.rotation, atol=1e-5)
+    assert torch.allclose(listed.translation[1], alone.translation[0], atol=1e-6)
+
+
+def test_rotation_is_proper_for_degenerate_network_outputs():
+    policy = RiEMannPolicy.from_yaml("conf/model/cpu.yaml").double().eval()
+    with torch.no_grad():
+        for p in policy.orientation.readout.parameters():
+            p.zero_()  # every type-1 field is exactly zero
+        xyz, rgb = cloud()
+        out = policy([torch.from_numpy(xyz).double()], [torch.from_numpy(rgb).double()])
+    R = out.rotation[0]
+    assert torch.isfinite(R).all()
+    assert torch.allclose(R.T @ R, torch.eye(3, dtype=R.dtype), atol=1e-6)
+    assert torch.linalg.det(R).item() == pytest.approx(1.0, abs=1e-6)
+
+
+def test_predict_preprocesses_and_returns_numpy(policy):
+    rng = np.random.default_rng(0)
+    xyz = rng.uniform(-1.5, 1.5, size=(3000, 3)).astype(np.float32)  # some outside the crop
+    xyz[:2000] = 0.2 * rng.random((2000, 3))
+    rgb = rng.random((3000, 3)).astype(np.float32)
+    pre_xyz, _ = policy.preprocess(xyz, rgb)
+    assert len(pre_xyz) == policy.config.preprocess.max_points
+    assert np.all(np.abs(pre_xyz) <= 1.0)
+    out = policy.predict(xyz, rgb)
+    assert out["pose"].shape == (4, 4) and out["direction"].shape == (3,)
+    np.testing.assert_allclose(out["pose"][3], [0, 0, 0, 1])
+
+
+@pytest.mark.parametrize(
+    "mutate,message",
+    [
+        (lambda x, c: (np.where(np.arange(len(x))[:, None] == 3, np.nan, x), c), "NaN"),
+        (lambda x, c: (np.where(np.arange(len(x))[:, None] == 3, np.inf, x), c), "infinite"),
+        (lambda x, c: (x[:0], c[:0]), "empty"),
+        (lambda x, c: (x[:5], c[:5]), "at least"),
+        (lambda x, c: (x, c * 255), r"rgb must be finite and lie in \[0, 1\]"),
+        (lambda x, c: (x, c[:, :2]), "rgb must have shape"),
+        (lambda x, c: (x[:, :2], c), "xyz must have shape"),
+    ],
+)
+def test_bad_clouds_get_clear_errors(policy, mutate, message):
+    xyz, rgb = mutate(*cloud())
+    with pytest.raises(ValueError, match=message) as e:
+        policy.predict(xyz, rgb)
+    assert "predict" in str(e.value)
+    with pytest.raises(ValueError, match=message):
+        policy([torch.as_tensor(xyz)], [torch.as_tensor(rgb)])
+
+
+def test_config_errors_name_file_and_key(tmp_path):
+    path = tmp_path / "model.yaml"
+    path.write_text("saliency: {layers: 2, max_degre: 1}\n")
+    with pytest.raises(ValueError, match=r"model.yaml: saliency: unknown key\(s\) \['max_degre'\]"):
+        PolicyConfig.from_yaml(path)
+    path.write_text("r1: fast\n")
+    with pytest.raises(ValueError, match="model.yaml: r1 must be float"):
+        PolicyConfig.from_yaml(path)
+    path.write_text("saliency: {channels: 8, heads: 3}\n")
+    with pytest.raises(ValueError, match="divisible by heads"):
+        PolicyConfig.from_yaml(path)
+
+
+def test_overrides_are_merged():
+    cfg = PolicyConfig.from_yaml("conf/model/paper.yaml", {"saliency": {"layers": 1}, "r1": 0.3})
+    assert cfg.saliency.layers == 1 and cfg.saliency.max_degree == 4 and cfg.r1 == 0.3
+    assert cfg.translation.max_degree == 3 and cfg.orientation.radius == 0.07
