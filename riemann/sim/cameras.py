@@ -2,8 +2,8 @@
 
 Pipeline of one observation (paper section 5.1 and appendix A.5): render the six views,
 lift every valid depth pixel to the world frame, fuse, crop to the 2 m cube at the table
-centre, thin to one point per 5 mm voxel (so the sampler's cost does not depend on how
-close a camera is), and farthest-point sample the configured number of points (8192 by
+centre, thin to one point per 12 mm voxel (finer than the ~16 mm spacing of 8192 points on
+this scene, and it bounds the sampler's cost whatever the camera distance), and farthest-point sample the configured number of points (8192 by
 default) with open3d. Each point keeps the id of the actor it came from, read from the
 renderer's segmentation, so tests can count the points on the target object.
 """
@@ -22,7 +22,7 @@ from riemann.sim.builder import to_sapien
 
 WIDTH, HEIGHT, FOVY = 320, 240, np.deg2rad(60.0)
 CROP_CENTER, CROP_SIDE = (0.0, 0.0, 0.0), 2.0
-VOXEL = 0.01
+VOXEL = 0.012
 
 
 def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:

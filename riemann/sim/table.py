@@ -111,5 +111,5 @@ def table_parts(wedge_angle: float = np.deg2rad(15.0)) -> list[trimesh.Trimesh]:
                 for z in (reg.height - THICKNESS, reg.height)
             ]
             parts.append(convex_part(np.array(pts), TABLE_COLOR))
-    parts.append(cylinder_part(PEDESTAL_RADIUS, -0.6, 0.0, PEDESTAL_COLOR, n=32))
+    parts.append(cylinder_part(PEDESTAL_RADIUS, -0.12, 0.0, PEDESTAL_COLOR, n=32))
     return parts

@@ -25,7 +25,7 @@ the peg. Outcomes are read from the simulated state:
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import sapien
@@ -128,6 +128,7 @@ class Task:
 
     name: str = ""
     target_parts: list[trimesh.Trimesh]
+    receiver_pose: np.ndarray | None = None
 
     def __init__(
         self,
@@ -173,13 +174,22 @@ class Task:
         return None
 
     def meta(self) -> dict:
-        """Instances and object poses for the demonstration metadata."""
-        return {
+        """Instances, their parameters and object poses for the demonstration metadata."""
+        out = {
             "instance": self.layout.instance,
             "user_mesh": self.user_mesh,
+            "instance_params": _jsonable(asdict(self.params)),
             "target_pose": self.target_pose().tolist(),
-            "distractors": [k for k, _, _ in self.layout.distractors],
+            "distractors": [
+                {"kind": kind, "seed": seed, "pose": to_matrix(actor.pose).tolist()}
+                for (kind, seed, _), actor in zip(
+                    self.layout.distractors, self.distractors, strict=True
+                )
+            ],
         }
+        if self.receiver_pose is not None:
+            out["receiver_pose"] = self.receiver_pose.tolist()
+        return out
 
     def touching(self, a: sapien.Entity, b: sapien.Entity) -> bool:
         """Whether entities ``a`` and ``b`` are in contact now."""
@@ -267,6 +277,7 @@ class MugOnRack(Task):
         )
         self.rack_params = RackParams()
         self.rack_pose = placement_pose(layout.receiver, rack_parts(self.rack_params), 0.0)
+        self.receiver_pose = self.rack_pose
         self.rack = build_actor(
             scene, rack_parts(self.rack_params), "rack", self.rack_pose, "static"
         )
@@ -359,6 +370,7 @@ class PlaneOnShelf(Task):
         )
         self.shelf_params = ShelfParams()
         self.shelf_pose = placement_pose(layout.receiver, shelf_parts(self.shelf_params), 0.0)
+        self.receiver_pose = self.shelf_pose
         self.shelf = build_actor(
             scene, shelf_parts(self.shelf_params), "shelf", self.shelf_pose, "static"
         )
@@ -559,6 +571,17 @@ class TurnFaucet(Task):
         near_y = abs(y) <= p.handle_width / 2 + 0.02
         near_z = -0.01 <= z <= p.handle_thickness + 0.015
         return bool(near_x and near_y and near_z)
+
+
+def _jsonable(value):
+    """Dataclass fields as JSON-friendly values (tuples to lists, numpy to float)."""
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def _resting(entity: sapien.Entity, place: Placement) -> str | None:

@@ -1,0 +1,258 @@
+"""The oracle table: the expert's own actions executed in physics, and perturbed ones.
+
+``python -m riemann.sim.oracle`` runs, for every task and setting, the test episodes
+(seeds from 100 000) with the expert's actions, counts the target object's points in
+each episode's first cloud (from the renderer's segmentation), times observations and
+executions, then runs setting T with one stage's expert pose perturbed by 3 cm (random
+direction) or 30 degrees (random axis through the TCP). It writes
+``results/sim/oracle.md`` and ``oracle.json`` and one fused-cloud figure per task and
+setting, ``results/figures/sim_<task>_<setting>.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from riemann.sim.env import Env, make
+from riemann.sim.settings import SETTINGS, TASKS, TEST_SEED_START
+from riemann.sim.tasks import perturb
+
+PERTURBATIONS = {"3cm": (0.03, 0.0), "30deg": (0.0, np.deg2rad(30.0))}
+
+
+def run_episode(
+    env: Env,
+    perturbed_stage: str | None = None,
+    kind: str | None = None,
+    rng: np.random.Generator | None = None,
+) -> dict:
+    """Execute every stage with the expert (one stage perturbed); success and timings."""
+    t0 = time.perf_counter()
+    out = {"success": True, "reason": "", "stages": []}
+    for stage in env.stages:
+        target = env.expert(stage)
+        pose = target["pose"]
+        if stage == perturbed_stage:
+            dist, ang = PERTURBATIONS[kind]
+            pose = perturb(pose, rng, dist, ang)
+        direction = env.expert_direction() if stage == "turn" else target["direction"]
+        res = env.execute(stage, pose, direction)
+        out["stages"].append({"stage": stage, **res})
+        if not res["success"]:
+            out.update(success=False, reason=f"{stage}: {res['reason']}")
+            break
+    out["execute_s"] = time.perf_counter() - t0
+    return out
+
+
+def save_cloud_figure(
+    xyz: np.ndarray, rgb: np.ndarray, target: np.ndarray, title: str, path: Path
+) -> None:
+    """The whole cloud in its own colours, and a close-up around the target object.
+
+    ``target``: (N,) bool, the points the renderer's segmentation puts on the target.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(12, 5.5))
+    centre = xyz[target].mean(axis=0) if target.any() else xyz.mean(axis=0)
+    near = np.linalg.norm(xyz - centre, axis=1) < 0.3
+    views = (
+        (xyz, rgb, f"{title}: {len(xyz)} points"),
+        (xyz[near], rgb[near], f"within 0.3 m of the target ({int(target.sum())} points on it)"),
+    )
+    for i, (pts, col, name) in enumerate(views):
+        ax = fig.add_subplot(1, 2, i + 1, projection="3d")
+        ax.scatter(*pts.T, c=col, s=1.5 if i == 0 else 6, linewidths=0)
+        ax.view_init(38, -70)
+        ax.set_box_aspect(np.maximum(np.ptp(pts, axis=0), 1e-3))
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def markdown(report: dict) -> str:
+    """The oracle tables as Markdown."""
+    n = report["episodes"]
+    lines = [
+        "# Simulated benchmark: oracle (expert) results",
+        "",
+        f"Expert actions executed in SAPIEN physics, {n} test episodes per task and "
+        f"setting (seeds {TEST_SEED_START} to {TEST_SEED_START + n - 1}). Produced by "
+        "`python -m riemann.sim.oracle`.",
+        "",
+        "## Success (episodes where every stage succeeded)",
+        "",
+        "| task | " + " | ".join(SETTINGS) + " |",
+        "|---|" + "---|" * len(SETTINGS),
+    ]
+    for task in report["oracle"]:
+        row = [f"{report['oracle'][task][s]['successes']}/{n}" for s in SETTINGS]
+        lines.append(f"| {task} | " + " | ".join(row) + " |")
+    lines += [
+        "",
+        "## Target-object points per cloud (first stage, renderer segmentation)",
+        "",
+        "| task | " + " | ".join(SETTINGS) + " |",
+        "|---|" + "---|" * len(SETTINGS),
+    ]
+    for task in report["oracle"]:
+        row = [
+            f"min {report['oracle'][task][s]['target_points_min']} / median "
+            f"{report['oracle'][task][s]['target_points_median']:.0f}"
+            for s in SETTINGS
+        ]
+        lines.append(f"| {task} | " + " | ".join(row) + " |")
+    pn = report["perturbed_episodes"]
+    lines += [
+        "",
+        f"## Perturbed expert actions, setting T ({pn} episodes each)",
+        "",
+        "Failure rate of the whole task when one stage's expert pose is moved 3 cm in a "
+        "random direction or turned 30 degrees about a random axis through the TCP.",
+        "",
+        "| task | perturbed stage | 3 cm failure rate | 30 deg failure rate |",
+        "|---|---|---|---|",
+    ]
+    for task, stages in report["perturbed"].items():
+        for stage, rates in stages.items():
+            lines.append(f"| {task} | {stage} | {rates['3cm']:.2f} | {rates['30deg']:.2f} |")
+    t = report["timing"]
+    lines += [
+        "",
+        "## Timing on this machine (CPU, medians)",
+        "",
+        f"- observation (render 6 views + fuse + crop + sample {t['n_points']}), after "
+        f"the first frame: median {t['observe_median_s']:.2f} s, max "
+        f"{t['observe_max_s']:.2f} s over {t['observe_count']} observations",
+        f"- first frame of a process (shader build): {t['first_frame_s']:.1f} s",
+        f"- one episode's execution (all stages, physics): median "
+        f"{t['execute_median_s']:.2f} s, max {t['execute_max_s']:.2f} s",
+        f"- building an episode (scene, settling, re-draws): median {t['make_median_s']:.2f} s",
+        "",
+    ]
+    fails = [
+        f"- {task}/{s} seed {e['seed']}: {e['reason']}"
+        for task in report["oracle"]
+        for s in SETTINGS
+        for e in report["oracle"][task][s]["episodes"]
+        if not e["success"]
+    ]
+    lines += ["## Oracle failures", "", *(fails or ["none"]), ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--perturbed-episodes", type=int, default=20)
+    ap.add_argument("--tasks", nargs="+", default=list(TASKS), choices=TASKS)
+    ap.add_argument("--out", type=Path, default=Path("results/sim"))
+    ap.add_argument("--figures", type=Path, default=Path("results/figures"))
+    args = ap.parse_args(argv)
+
+    report: dict = {
+        "episodes": args.episodes,
+        "perturbed_episodes": args.perturbed_episodes,
+        "oracle": {},
+        "perturbed": {},
+    }
+    obs_t, exe_t, make_t, first = [], [], [], None
+    seeds = range(TEST_SEED_START, TEST_SEED_START + args.episodes)
+    bar = tqdm(total=len(args.tasks) * len(SETTINGS) * args.episodes, desc="oracle")
+    for task in args.tasks:
+        report["oracle"][task] = {}
+        for setting in SETTINGS:
+            episodes = []
+            for seed in seeds:
+                t0 = time.perf_counter()
+                env = make(task, setting, seed)
+                make_t.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                cloud = env.observe_labelled()
+                dt = time.perf_counter() - t0
+                if first is None:
+                    first = dt
+                else:
+                    obs_t.append(dt)
+                on_target = np.isin(cloud.ids, list(env.target_ids()))
+                n_target = int(on_target.sum())
+                if seed == seeds[0]:
+                    save_cloud_figure(
+                        cloud.xyz,
+                        cloud.rgb,
+                        on_target,
+                        f"{task} / {setting} (seed {seed})",
+                        args.figures / f"sim_{task}_{setting}.png",
+                    )
+                ep = run_episode(env)
+                exe_t.append(ep["execute_s"])
+                episodes.append(
+                    {"seed": seed, "attempt": env.attempt, "target_points": n_target, **ep}
+                )
+                bar.update()
+            pts = [e["target_points"] for e in episodes]
+            report["oracle"][task][setting] = {
+                "successes": sum(e["success"] for e in episodes),
+                "target_points_min": int(min(pts)),
+                "target_points_median": float(np.median(pts)),
+                "episodes": episodes,
+            }
+    bar.close()
+    for task in args.tasks:
+        report["perturbed"][task] = {}
+        for stage in make(task, "T", TEST_SEED_START).stages[:1] + (
+            ("place",) if task != "turn_faucet" else ()
+        ):
+            rates = {}
+            for kind in PERTURBATIONS:
+                rng = np.random.default_rng([TASKS.index(task), len(kind)])
+                fails = 0
+                for seed in tqdm(
+                    range(TEST_SEED_START, TEST_SEED_START + args.perturbed_episodes),
+                    desc=f"perturbed {task} {stage} {kind}",
+                    leave=False,
+                ):
+                    fails += not run_episode(make(task, "T", seed), stage, kind, rng)["success"]
+                rates[kind] = fails / args.perturbed_episodes
+            report["perturbed"][task][stage] = rates
+    report["timing"] = {
+        "n_points": 8192,
+        "first_frame_s": first,
+        "observe_count": len(obs_t),
+        "observe_median_s": float(np.median(obs_t)),
+        "observe_max_s": float(np.max(obs_t)),
+        "execute_median_s": float(np.median(exe_t)),
+        "execute_max_s": float(np.max(exe_t)),
+        "make_median_s": float(np.median(make_t)),
+    }
+    _write_atomic(args.out / "oracle.json", json.dumps(report, indent=1))
+    _write_atomic(args.out / "oracle.md", markdown(report))
+    print(markdown(report))
+
+
+if __name__ == "__main__":
+    main()
