@@ -2,10 +2,11 @@
 
 Pipeline of one observation (paper section 5.1 and appendix A.5): render the six views,
 lift every valid depth pixel to the world frame, fuse, crop to the 2 m cube at the table
-centre, thin to one point per 12 mm voxel (finer than the ~16 mm spacing of 8192 points on
-this scene, and it bounds the sampler's cost whatever the camera distance), and farthest-point sample the configured number of points (8192 by
-default) with open3d. Each point keeps the id of the actor it came from, read from the
-renderer's segmentation, so tests can count the points on the target object.
+centre, thin to one point per 12 mm voxel (finer than the ~16 mm spacing of 8192 points
+on this scene; it bounds the sampler's cost whatever the camera distance), and
+farthest-point sample the configured number of points (8192 by default) with open3d.
+Each point keeps the id of the actor it came from, read from the renderer's
+segmentation, so tests can count the points on the target object.
 """
 
 from __future__ import annotations
