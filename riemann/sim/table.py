@@ -20,7 +20,7 @@ from riemann.assets.parts import convex_part, cylinder_part
 
 OUTER_RADIUS = 0.75
 INNER_RADIUS = 0.25
-THICKNESS = 0.04
+THICKNESS = 0.02
 PEDESTAL_RADIUS = 0.11
 
 

@@ -1,0 +1,30 @@
+"""Slow: the expert's own actions succeed in at least 19 of 20 test episodes everywhere,
+and perturbed actions fail in most (the full table: ``python -m riemann.sim.oracle``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from riemann.sim import SETTINGS, TASKS, TEST_SEED_START, make
+from riemann.sim.oracle import run_episode
+
+SEEDS = range(TEST_SEED_START, TEST_SEED_START + 20)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("setting", SETTINGS)
+@pytest.mark.parametrize("task", TASKS)
+def test_expert_succeeds_in_19_of_20_episodes(task, setting):
+    results = [run_episode(make(task, setting, seed)) for seed in SEEDS]
+    wins = sum(r["success"] for r in results)
+    assert wins >= 19, [r["reason"] for r in results if not r["success"]]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", TASKS)
+def test_actions_moved_3_cm_mostly_fail(task):
+    rng = np.random.default_rng(0)
+    stage = make(task, "T", TEST_SEED_START).stages[0]
+    fails = sum(not run_episode(make(task, "T", s), stage, "3cm", rng)["success"] for s in SEEDS)
+    assert fails > len(SEEDS) / 2
