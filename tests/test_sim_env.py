@@ -114,7 +114,9 @@ def test_a_user_mesh_file_replaces_the_target(tmp_path):
     write_parts_obj(parts, str(path))
     env = make("mug_on_rack", "T", SEED, user_mesh=str(path))
     assert len(physx_body(env.task.mug).get_collision_shapes()) == len(parts)
-    assert env.execute("pick", env.expert("pick")["pose"])["success"]
+    for stage in env.stages:  # grasp and hang points are measured on the user's mesh
+        res = env.execute(stage, env.expert(stage)["pose"])
+        assert res["success"], res
 
 
 def test_missing_vulkan_device_says_how_to_install_the_driver(monkeypatch):

@@ -22,6 +22,7 @@ from riemann.assets.parts import (
     Color,
     annulus_wedges,
     frustum_part,
+    inside_parts,
     sample_surface,
     tube_along_path,
 )
@@ -118,6 +119,41 @@ def rim_grasp_point(p: MugParams, depth: float = 0.015) -> np.ndarray:
     """The rim point opposite the handle, ``depth`` below the rim, mid-wall: (3,)."""
     z = p.height - depth
     return np.array([-(p.radius_at(z) - p.wall / 2), 0.0, z])
+
+
+def mug_keypoints(
+    parts: list[trimesh.Trimesh], depth: float = 0.015, step: float = 0.002
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rim grasp point and handle-hole centre of any mug in the canonical frame: (3,), (3,).
+
+    Measured from the geometry, not from parameters, so a user's mug mesh gets the same
+    expert targets as a procedural one. The rim point lies mid-wall on the -x side,
+    ``depth`` below the top; the hole centre is the centroid of the empty cells of the
+    xz plane (y = 0) that lie between the body and the handle.
+    """
+    verts = np.concatenate([p.vertices for p in parts])
+    top = float(verts[:, 2].max())
+    z = top - depth
+    xs = np.arange(0.0, float(-verts[:, 0].min()) + step, step)
+    line = np.stack([-xs, np.zeros_like(xs), np.full_like(xs, z)], axis=1)
+    solid = inside_parts(parts, line)
+    if not solid.any():
+        raise ValueError("mug: no wall found on the -x side below the rim")
+    wall = xs[solid]
+    rim = np.array([-(wall.min() + wall.max()) / 2, 0.0, z])
+    gx, gz = np.meshgrid(
+        np.arange(0.0, float(verts[:, 0].max()), step), np.arange(0.0, top, step), indexing="ij"
+    )
+    grid = np.stack([gx.ravel(), np.zeros(gx.size), gz.ravel()], axis=1)
+    filled = inside_parts(parts, grid).reshape(gx.shape)
+    # A cell is in the hole when, along +x at its height, it has solid on both sides.
+    seen_before = np.maximum.accumulate(filled, axis=0)
+    seen_after = np.maximum.accumulate(filled[::-1], axis=0)[::-1]
+    hole = ~filled & seen_before & seen_after
+    hole &= gx > np.abs(rim[0])  # outside the body's cavity
+    if not hole.any():
+        raise ValueError("mug: no handle hole found on the +x side")
+    return rim, np.array([gx[hole].mean(), 0.0, gz[hole].mean()])
 
 
 def longest_side(p: MugParams) -> float:

@@ -128,6 +128,17 @@ def _halfspaces(part: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
     return normals, offsets
 
 
+def inside_parts(
+    parts: Sequence[trimesh.Trimesh], points: np.ndarray, tolerance: float = 1e-6
+) -> np.ndarray:
+    """Whether each of ``points`` (M, 3) lies inside (or on) any of the convex ``parts``."""
+    inside = np.zeros(len(points), dtype=bool)
+    for part in parts:
+        normals, offsets = _halfspaces(part)
+        inside |= np.all(points @ normals.T <= offsets + tolerance, axis=1)
+    return inside
+
+
 def sample_surface(
     parts: Sequence[trimesh.Trimesh], n: int, seed: int = 0, tolerance: float = 1e-6
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -30,20 +30,29 @@ PERTURBATIONS = {"3cm": (0.03, 0.0), "30deg": (0.0, np.deg2rad(30.0))}
 
 def run_episode(
     env: Env,
-    perturbed_stage: str | None = None,
+    perturbed: str | None = None,
     kind: str | None = None,
     rng: np.random.Generator | None = None,
 ) -> dict:
-    """Execute every stage with the expert (one stage perturbed); success and timings."""
+    """Execute every stage with the expert; success, reason and timing.
+
+    ``perturbed``: a stage name, or ``"all"``, whose expert action is perturbed by ``kind``
+    (a key of ``PERTURBATIONS``). A pose is moved or turned once; the turn's direction is
+    turned by the same fixed rotation at every control step (a 3 cm shift does not apply
+    to a direction).
+    """
     t0 = time.perf_counter()
     out = {"success": True, "reason": "", "stages": []}
     for stage in env.stages:
         target = env.expert(stage)
-        pose = target["pose"]
-        if stage == perturbed_stage:
+        pose, direction = target["pose"], target["direction"]
+        if stage == "turn":
+            direction = env.expert_direction()
+        if perturbed in (stage, "all"):
             dist, ang = PERTURBATIONS[kind]
             pose = perturb(pose, rng, dist, ang)
-        direction = env.expert_direction() if stage == "turn" else target["direction"]
+            if stage == "turn" and ang:
+                direction = _turned(direction, perturb(np.eye(4), rng, 0.0, ang)[:3, :3])
         res = env.execute(stage, pose, direction)
         out["stages"].append({"stage": stage, **res})
         if not res["success"]:
@@ -51,6 +60,16 @@ def run_episode(
             break
     out["execute_s"] = time.perf_counter() - t0
     return out
+
+
+def _turned(direction, rotation: np.ndarray):
+    """A closed-loop direction whose every output is rotated by ``rotation``."""
+
+    def turned(xyz, rgb):
+        return rotation @ direction(xyz, rgb)
+
+    turned.uses_observation = getattr(direction, "uses_observation", True)
+    return turned
 
 
 def save_cloud_figure(
@@ -131,8 +150,11 @@ def markdown(report: dict) -> str:
         "",
         f"## Perturbed expert actions, setting T ({pn} episodes each)",
         "",
-        "Failure rate of the whole task when one stage's expert pose is moved 3 cm in a "
-        "random direction or turned 30 degrees about a random axis through the TCP.",
+        "Failure rate of the whole task when the expert's pose for one stage (or for every "
+        "stage: `all`) is moved 3 cm in a random direction or turned 30 degrees about a "
+        "random axis through the TCP. For `turn`, 30 degrees turns the direction at every "
+        "control step and 3 cm changes nothing (the turn starts where the grasp left the "
+        "hand), so its 3 cm rate is that of the unperturbed expert.",
         "",
         "| task | perturbed stage | 3 cm failure rate | 30 deg failure rate |",
         "|---|---|---|---|",
@@ -224,19 +246,18 @@ def main(argv: list[str] | None = None) -> None:
     bar.close()
     for task in args.tasks:
         report["perturbed"][task] = {}
-        for stage in make(task, "T", TEST_SEED_START).stages[:1] + (
-            ("place",) if task != "turn_faucet" else ()
-        ):
+        for stage in (*make(task, "T", TEST_SEED_START).stages, "all"):
             rates = {}
             for kind in PERTURBATIONS:
-                rng = np.random.default_rng([TASKS.index(task), len(kind)])
+                rng = np.random.default_rng([TASKS.index(task), len(kind), len(stage)])
                 fails = 0
                 for seed in tqdm(
                     range(TEST_SEED_START, TEST_SEED_START + args.perturbed_episodes),
                     desc=f"perturbed {task} {stage} {kind}",
                     leave=False,
                 ):
-                    fails += not run_episode(make(task, "T", seed), stage, kind, rng)["success"]
+                    ep = run_episode(make(task, "T", seed), stage, kind, rng)
+                    fails += not ep["success"]
                 rates[kind] = fails / args.perturbed_episodes
             report["perturbed"][task][stage] = rates
     report["timing"] = {

@@ -49,10 +49,9 @@ from riemann.assets import (
     peg_frame,
     plane_parts,
     rack_parts,
-    rim_grasp_point,
     shelf_parts,
 )
-from riemann.assets.mug import handle_path
+from riemann.assets.mug import mug_keypoints
 from riemann.sim.builder import build_actor, build_revolute, physx_body, to_matrix, to_sapien
 from riemann.sim.robot import FINGER_CLOSED_TARGET, FINGER_OPEN, FloatingGripper
 from riemann.sim.settings import STAGES, Layout, Placement
@@ -282,6 +281,7 @@ class MugOnRack(Task):
             scene, rack_parts(self.rack_params), "rack", self.rack_pose, "static"
         )
         self.obstacles.append(Obstacle(layout.receiver.xy, 0.17, self.rack_pose[2, 3] + 0.7))
+        self.rim, self.hole = mug_keypoints(self.target_parts)
         drop = 0.0015 if layout.target.rotation is None else 0.02
         self.mug = build_actor(
             scene,
@@ -297,8 +297,7 @@ class MugOnRack(Task):
 
     def grasp(self) -> np.ndarray:
         """``G``: the TCP in the mug frame, approaching the rim from above, closing radially."""
-        p = rim_grasp_point(self.params)
-        return frame(np.array([0, 1.0, 0]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), p)
+        return frame(np.array([0, 1.0, 0]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), self.rim)
 
     def hang_pose(self) -> np.ndarray:
         """``H``: the mug in the rack frame with the top peg through its handle hole.
@@ -306,18 +305,24 @@ class MugOnRack(Task):
         The handle points up and the hole's axis (mug y) lies along the peg, so the mug
         body hangs below the peg.
         """
-        p = self.params
-        path = handle_path(p)
-        z_mid = float(path[:, 2].mean())
-        x_hole = (p.radius_at(z_mid) + path[:, 0].max() - p.handle_thickness) / 2
         peg = self.rack_params.top_peg()
         F = peg_frame(self.rack_params, self.rack_params.pole_radius + 0.62 * peg.length)
         M = frame(
             np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.zeros(3)
         )  # mug axes in the peg frame: x up, y along the peg
         hole = np.eye(4)
-        hole[:3, 3] = [x_hole, 0.0, z_mid]
+        hole[:3, 3] = self.hole
         return F @ M @ np.linalg.inv(hole)
+
+    def on_top_peg(self) -> bool:
+        """Whether the handle hole is threaded on the top peg (within 2.5 cm of its axis)."""
+        peg = self.rack_params.top_peg()
+        root = self.rack_pose @ np.array([0.0, 0.0, peg.height, 1.0])
+        axis = self.rack_pose[:3, :3] @ peg.axis()
+        hole = (self.target_pose() @ np.append(self.hole, 1.0))[:3] - root[:3]
+        along = float(hole @ axis)
+        off = float(np.linalg.norm(hole - along * axis))
+        return 0.0 < along < peg.length + self.rack_params.pole_radius and off < 0.025
 
     def expert(self, stage: str) -> dict:
         if stage == "pick":
@@ -350,11 +355,11 @@ class MugOnRack(Task):
             return result(False, why)
         table_top = REGIONS[self.layout.receiver.region].height
         low = lowest_point(self.target_parts, self.target_pose())
-        if low < table_top + 0.02:
-            return result(False, "fell off: the mug is down on the table")
-        if not self.touching(self.mug, self.rack):
-            return result(False, "fell off: the mug does not rest on the rack")
-        return result(True, "hangs on the peg")
+        if low < table_top + 0.05:
+            return result(False, "fell off: the mug is down on the table or the rack's base")
+        if not self.touching(self.mug, self.rack) or not self.on_top_peg():
+            return result(False, "fell off: the mug does not hang on the top peg")
+        return result(True, "hangs on the top peg")
 
 
 class PlaneOnShelf(Task):
