@@ -3,19 +3,31 @@
 A tensor product of a neighbour's features with the spherical harmonics of the edge is,
 once both are expressed in a frame whose y-axis (e3nn's polar axis) is the edge
 direction, a linear map that only mixes coefficients of the same order ``m`` (Passaro and
-Zitnick, ICML 2023). So each layer rotates the source features into the edge frame
-(Wigner-D matrices built once per graph, :mod:`riemann.nn.wigner`), scales them by a
-radial MLP of the edge length, applies one shared linear map per order (a complex
-multiplication for ``m > 0``, which commutes with rotations about the edge), and rotates
-the keys and values back. Cost per edge is O(L^3) instead of the O(L^6) of Clebsch-Gordan
-products. Attention, norm, gate and residual are those of :mod:`riemann.nn.tp`.
+Zitnick, ICML 2023). So each layer rotates the source features into the edge frame (one
+batched product with a per-edge rotation built once per graph, :mod:`riemann.nn.wigner`),
+scales them by a radial MLP of the edge length, applies one shared linear map per order
+(a complex multiplication for ``m > 0``, which commutes with rotations about the edge)
+and rotates the message back: O(L^3) work per edge instead of the O(L^6) of
+Clebsch-Gordan products.
+
+Attention, norm, gate and residual follow :mod:`riemann.nn.tp`, with one saving: the
+message itself serves as the key (the query is a learned linear map of the centre, so
+``<W_q h, W_k m> = <W_k^T W_q h, m>`` loses nothing) and the value map is applied after
+the neighbour sum (a linear map commutes with it), so no per-edge key/value products.
+
+Per edge, features are stored as (K, C): K = (L+1)^2 coefficients (degree-major, e3nn's
+order within a degree), C channels last, so that rotations are batched matrix products
+and each order's coefficients are one contiguous slice in the edge frame.
 """
 
 from __future__ import annotations
 
+import math
+
 import torch
 from e3nn import o3
 from torch import nn
+from torch.nn import functional as F
 
 from riemann.nn.backbone import (
     BackboneConfig,
@@ -27,82 +39,75 @@ from riemann.nn.graph import Graph
 from riemann.nn.layers import (
     EquivariantRMSNorm,
     RadialEmbedding,
-    aggregate_heads,
     gated_activation,
     neighbour_softmax,
-    per_head_dot,
     radial_mlp,
 )
-from riemann.nn.wigner import edge_frame_wigner
+from riemann.nn.wigner import edge_rotation, order_major_layout
 
 
-def _uniform_multiplicity(irreps: o3.Irreps) -> tuple[int, int]:
-    """``(channels, lmax)`` of irreps that hold every degree 0..lmax with one multiplicity."""
-    muls = {ir.l: mul for mul, ir in irreps}
-    lmax = max(muls)
-    if sorted(muls) != list(range(lmax + 1)) or len(set(muls.values())) != 1 or len(
-        muls
-    ) != len(irreps):
-        raise ValueError(f"SO(2) layers need 'Cx0e+Cx1e+...+CxLe' inputs, got {irreps}")
-    return muls[0], lmax
+def coefficient_index(channels: int, lmax: int) -> torch.Tensor:
+    """Permutation from e3nn layout (degree blocks of (C, 2l+1)) to (K, C) layout: (K*C,)."""
+    index = []
+    for l in range(lmax + 1):
+        start = channels * l * l
+        index += [start + c * (2 * l + 1) + i for i in range(2 * l + 1) for c in range(channels)]
+    return torch.tensor(index)  # index[k * C + c]: e3nn position of coefficient k, channel c
 
 
-class SO2Linear(nn.Module):
-    """Edge-frame linear map: ``c_in`` channels of degrees 0..l_in -> ``out[l]`` of degree l.
+class SO2Convolution(nn.Module):
+    """Edge-frame linear map from (E, K_in, C) coefficients (order-major) to the message.
 
-    Order m (|m| <= min(l_in, l)) only feeds order m; the +-m pair transforms like a
-    complex number under rotations about the edge, so ``W1 + i W2`` acting on
-    ``x_{-m} + i x_{+m}`` is the most general equivariant map. Inputs are first scaled by
-    per-edge radial weights, one per (m, l_in, channel), shared by +-m (EquiformerV2).
+    Order m only feeds order m; the +-m pair transforms like ``x_{-m} + i x_{+m}`` under
+    rotations about the edge, so multiplying it by ``W1 + i W2`` is the most general
+    equivariant map. Inputs are first scaled by per-edge radial weights, one per
+    (m, l_in, channel) and shared by +-m (EquiformerV2). Inputs are either scalars
+    (``l_in = 0``: only m = 0 is fed) or every degree up to ``lmax``. Output: ``gates``
+    scalars (E, G) and the order-major message (E, K_out, C), only m = 0 rows when
+    ``l_in = 0``.
     """
 
-    def __init__(self, c_in: int, l_in: int, out: list[int]):
+    def __init__(self, channels: int, l_in: int, lmax: int, gates: int, config: BackboneConfig):
         super().__init__()
-        self.c_in, self.l_in, self.out = c_in, l_in, list(out)
-        self.mmax = min(l_in, len(out) - 1)
-        self.linears = nn.ModuleList(
-            [nn.Linear((l_in + 1) * c_in, sum(out), bias=False)]
-            + [
-                nn.Linear((l_in - m + 1) * c_in, 2 * sum(out[m:]), bias=False)
-                for m in range(1, self.mmax + 1)
-            ]
+        if l_in not in (0, lmax):
+            raise ValueError(f"SO2Convolution supports l_in = 0 or {lmax}, got {l_in}")
+        C = channels
+        self.channels, self.l_in, self.lmax, self.gates = C, l_in, lmax, gates
+        counts = [l_in + 1] + [l_in - m + 1 for m in range(1, l_in + 1)]  # degrees per order
+        self.chunks = [counts[0] * C] + [2 * n * C for n in counts[1:]]
+        self.w0 = nn.Parameter(
+            torch.randn(gates + (lmax + 1) * C, counts[0] * C) / math.sqrt(counts[0] * C)
         )
-        self.radial_sizes = [(l_in - m + 1) * c_in for m in range(self.mmax + 1)]
+        self.w_re = nn.ParameterList()
+        self.w_im = nn.ParameterList()
+        for m in range(1, l_in + 1):
+            n_in, n_out = counts[m] * C, (lmax - m + 1) * C
+            self.w_re.append(nn.Parameter(torch.randn(n_out, n_in) / math.sqrt(2 * n_in)))
+            self.w_im.append(nn.Parameter(torch.randn(n_out, n_in) / math.sqrt(2 * n_in)))
+        # Radial weight of each input entry (order-major row, channel): +-m share one.
+        layout = order_major_layout(l_in)
+        tied = {lm: r for r, lm in enumerate(lm for lm in layout if lm[1] >= 0)}
+        share = [tied[l, abs(m)] * C + c for (l, m) in layout for c in range(C)]
+        self.register_buffer("radial_index", torch.tensor(share), persistent=False)
+        self.radial = radial_mlp(config.radial_basis, config.radial_hidden, len(tied) * C)
 
-    @property
-    def radial_numel(self) -> int:
-        return sum(self.radial_sizes)
+    def radial_weights(self, emb: torch.Tensor) -> torch.Tensor:
+        """(E, K_in * C) per-entry radial scales; the last layer's rows are tied for +-m."""
+        last = self.radial[-1]
+        hidden = self.radial[:-1](emb)
+        return F.linear(hidden, last.weight[self.radial_index], last.bias[self.radial_index])
 
-    def forward(self, x: list[torch.Tensor], radial: torch.Tensor) -> list[torch.Tensor]:
-        """``x[l]`` (E, c_in, 2l+1) in the edge frame, ``radial`` (E, radial_numel).
-
-        Returns ``y[l]`` (E, out[l], 2l+1) in the edge frame.
-        """
-        E = radial.shape[0]
-        r = radial.split(self.radial_sizes, dim=-1)
-        x0 = torch.cat([x[l][:, :, l] for l in range(self.l_in + 1)], -1)
-        y0 = self.linears[0](x0 * r[0]).split(self.out, -1)
-        # columns[l][i] is the coefficient of order i - l of output degree l: (E, out[l]).
-        columns = [[None] * (2 * l + 1) for l in range(len(self.out))]
-        for l, y in enumerate(y0):
-            columns[l][l] = y
-        for m in range(1, self.mmax + 1):
-            ls = range(m, self.l_in + 1)
-            xm = torch.stack(
-                [torch.cat([x[l][:, :, l - m] for l in ls], -1),
-                 torch.cat([x[l][:, :, l + m] for l in ls], -1)],
-                1,
-            )  # (E, 2, n * c_in): orders -m, +m
-            a, b = (self.linears[m](xm * r[m][:, None])).chunk(2, -1)
-            neg = (a[:, 0] - b[:, 1]).split(self.out[m:], -1)
-            pos = (b[:, 0] + a[:, 1]).split(self.out[m:], -1)
-            for l, yn, yp in zip(range(m, len(self.out)), neg, pos, strict=True):
-                columns[l][l - m], columns[l][l + m] = yn, yp
-        out = []
-        for l, cols in enumerate(columns):
-            zero = radial.new_zeros(E, self.out[l])
-            out.append(torch.stack([zero if c is None else c for c in cols], -1))
-        return out
+    def forward(self, x: torch.Tensor, emb: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        E, C = x.shape[0], self.channels
+        xs = (x.reshape(E, -1) * self.radial_weights(emb)).split(self.chunks, -1)
+        y0 = xs[0] @ self.w0.T
+        gates, ys = y0[:, : self.gates], [y0[:, self.gates :]]
+        for m in range(1, self.l_in + 1):
+            # [y_-, y_+] = [x_-, x_+] @ [[W1, W2], [-W2, W1]]^T, i.e. (W1 + iW2)(x_- + ix_+).
+            re, im = self.w_re[m - 1], self.w_im[m - 1]
+            w = torch.cat([torch.cat([re, -im], 1), torch.cat([im, re], 1)], 0)
+            ys.append(xs[m] @ w.T)
+        return gates, torch.cat(ys, -1).view(E, -1, C)
 
 
 class SO2AttentionLayer(nn.Module):
@@ -110,51 +115,56 @@ class SO2AttentionLayer(nn.Module):
 
     def __init__(self, irreps_node: o3.Irreps, config: BackboneConfig):
         super().__init__()
-        c, lmax = config.channels, config.max_degree
-        self.heads, self.channels, self.lmax = config.heads, c, lmax
-        self.hidden = hidden_irreps(c, lmax)
+        C, lmax = config.channels, config.max_degree
+        self.heads, self.channels, self.lmax = config.heads, C, lmax
+        irreps_node = o3.Irreps(irreps_node)
+        if irreps_node == o3.Irreps([(C, (0, 1))]):
+            self.l_in = 0
+        elif irreps_node == hidden_irreps(C, lmax):
+            self.l_in = lmax
+        else:
+            raise ValueError(
+                f"SO(2) layers take {C}x0e or {hidden_irreps(C, lmax)}, got {irreps_node}"
+            )
+        self.hidden = hidden_irreps(C, lmax)
         self.gate = gated_activation(self.hidden)
         self.irreps_pre_gate = self.gate.irreps_in
         self.num_gates = self.irreps_pre_gate.dim - self.hidden.dim
-        self.c_in, self.l_in = _uniform_multiplicity(o3.Irreps(irreps_node))
-        # Keys (c channels per degree) and values (c per degree, plus the gate scalars).
-        out = [2 * c + self.num_gates] + [2 * c] * lmax
-        self.conv = SO2Linear(self.c_in, self.l_in, out)
-        self.radial = radial_mlp(config.radial_basis, config.radial_hidden, self.conv.radial_numel)
+        self.conv = SO2Convolution(C, self.l_in, lmax, self.num_gates, config)
         self.query = o3.Linear(irreps_node, self.hidden)
+        self.value = o3.Linear(self.irreps_pre_gate, self.irreps_pre_gate)
         self.self_interaction = o3.Linear(irreps_node, self.irreps_pre_gate)
         self.norm = EquivariantRMSNorm(self.irreps_pre_gate)
-        self.residual = o3.Irreps(irreps_node) == self.hidden
-
-    def edge_messages(
-        self, h: torch.Tensor, graph: Graph, wigner: list[torch.Tensor], emb: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(key (E, hidden.dim), value (E, pre_gate.dim))`` in the global frame."""
-        x = h[graph.src]
-        blocks, start = [], 0
-        for l in range(self.l_in + 1):
-            block = x[:, start : start + self.c_in * (2 * l + 1)].reshape(-1, self.c_in, 2 * l + 1)
-            blocks.append(block if l == 0 else torch.bmm(block, wigner[l]))  # D^T x
-            start += self.c_in * (2 * l + 1)
-        y = self.conv(blocks, self.radial(emb))
-        c, E = self.channels, x.shape[0]
-        y = [y[0]] + [torch.bmm(y[l], wigner[l].transpose(1, 2)) for l in range(1, len(y))]
-        key = torch.cat([yl[:, :c].reshape(E, -1) for yl in y], -1)
-        value = torch.cat([yl[:, c:].reshape(E, -1) for yl in y], -1)
-        return key, value
+        self.residual = irreps_node == self.hidden
+        self.register_buffer("to_coefficients", coefficient_index(C, lmax), persistent=False)
+        self.register_buffer(
+            "from_coefficients", torch.argsort(coefficient_index(C, lmax)), persistent=False
+        )
 
     def forward(
-        self, h: torch.Tensor, graph: Graph, wigner: list[torch.Tensor], emb: torch.Tensor,
+        self, h: torch.Tensor, graph: Graph, rotation: torch.Tensor, emb: torch.Tensor,
         envelope: torch.Tensor,
     ) -> torch.Tensor:
-        """``h`` (N, irreps_node.dim) -> (N, hidden.dim); ``wigner[l]`` (E, 2l+1, 2l+1)."""
-        key, value = self.edge_messages(h, graph, wigner, emb)
-        logits = per_head_dot(self.hidden, self.heads, self.query(h)[graph.dst], key)
-        alpha = neighbour_softmax(logits, envelope, graph.dst, graph.num_nodes)
-        msg = aggregate_heads(
-            self.irreps_pre_gate, self.heads, alpha, value, graph.dst, graph.num_nodes
-        )
-        out = self.gate(self.norm(msg + self.self_interaction(h)))
+        """``h`` (N, irreps_node.dim) -> (N, hidden.dim); ``rotation`` (E, K, K) per edge."""
+        N, C, H = graph.num_nodes, self.channels, self.heads
+        if self.l_in:
+            x = h.index_select(1, self.to_coefficients).view(N, -1, C)[graph.src]
+            x = torch.bmm(rotation, x)  # edge frame, order-major
+        else:
+            x = h[graph.src][:, None, :]
+        gates, y = self.conv(x, emb)
+        # Back to the global frame: R^T y (only the m = 0 rows exist for scalar inputs).
+        msg = torch.bmm(rotation[:, : y.shape[1]].transpose(1, 2), y)  # (E, K, C)
+        q = self.query(h).index_select(1, self.to_coefficients).view(N, -1, H, C // H)
+        logits = (q[graph.dst] * msg.view(-1, msg.shape[1], H, C // H)).sum((1, 3))
+        alpha = neighbour_softmax(logits / math.sqrt(self.hidden.dim / H), envelope, graph.dst, N)
+        weighted = (msg.view(-1, msg.shape[1], H, C // H) * alpha[:, None, :, None]).flatten(1)
+        gates = (gates.view(-1, H, self.num_gates // H) * alpha[:, :, None]).flatten(1)
+        total = weighted.new_zeros(N, weighted.shape[1]).index_add_(0, graph.dst, weighted)
+        total_gates = gates.new_zeros(N, self.num_gates).index_add_(0, graph.dst, gates)
+        coeffs = total.index_select(1, self.from_coefficients)  # e3nn layout of hidden
+        summed = torch.cat([coeffs[:, :C], total_gates, coeffs[:, C:]], -1)  # pre-gate layout
+        out = self.gate(self.norm(self.value(summed) + self.self_interaction(h)))
         return out + h if self.residual else out
 
 
@@ -176,9 +186,9 @@ class SO2Backbone(EquivariantBackbone):
         self.readout = o3.Linear(hidden, self.irreps_out)
 
     def forward_graph(self, features: torch.Tensor, graph: Graph) -> torch.Tensor:
-        wigner = edge_frame_wigner(graph.vec, self.config.max_degree)
+        rotation = edge_rotation(graph.vec, self.config.max_degree)
         emb, envelope = self.radial_embedding(graph.length)
         h = self.embed(features)
         for layer in self.layers:
-            h = layer(h, graph, wigner, emb, envelope)
+            h = layer(h, graph, rotation, emb, envelope)
         return self.readout(h)
