@@ -104,7 +104,9 @@ class RiEMannPolicy(nn.Module):
             raise ValueError(f"{checkpoint_path}: not a RiEMann training checkpoint ({e})") from e
         policy = cls(config)
         prefix = "policy."
-        policy.load_state_dict({k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)})
+        policy.load_state_dict(
+            {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+        )
         return policy.eval()
 
     # ------------------------------------------------------------------ inference
@@ -141,7 +143,9 @@ class RiEMannPolicy(nn.Module):
         vectors = self.orientation(roi.xyz, feats, roi.batch).reshape(-1, self.num_vectors, 3)
         near = ((roi.xyz - translation[roi.batch]).norm(dim=-1) < self.config.r2).to(dtype)
         near_count = segment_sum(near, roi.batch, B)
-        w_pool = torch.where(near_count[roi.batch] > 0, near / near_count[roi.batch].clamp_min(1), w_t)
+        # Mean over the points within r2 of the translation; psi1's weights if there are none.
+        count = near_count[roi.batch]
+        w_pool = torch.where(count > 0, near / count.clamp_min(1), w_t)
         pooled = segment_sum(w_pool[:, None, None] * vectors, roi.batch, B)  # (B, V, 3)
 
         axes = _unit(pooled[:, :3]).transpose(-1, -2)  # columns are the axes

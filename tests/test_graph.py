@@ -10,7 +10,7 @@ from riemann.nn.graph import radius_graph_kdtree, radius_graph_torch
 
 
 def edge_set(src, dst):
-    return set(zip(src.tolist(), dst.tolist()))
+    return set(zip(src.tolist(), dst.tolist(), strict=True))
 
 
 @pytest.mark.parametrize("max_neighbors", [4, 16, 1000])

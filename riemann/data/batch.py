@@ -81,14 +81,18 @@ def as_point_batch(
         if mask is None:
             mask = torch.ones(xyz.shape[:2], dtype=torch.bool, device=xyz.device)
         if mask.shape != xyz.shape[:2]:
-            raise ValueError(f"mask must have shape {tuple(xyz.shape[:2])}, got {tuple(mask.shape)}")
-        xyz = [x[m] for x, m in zip(xyz, mask)]
-        rgb = [c[m] for c, m in zip(rgb, mask)]
+            raise ValueError(
+                f"mask must have shape {tuple(xyz.shape[:2])}, got {tuple(mask.shape)}"
+            )
+        xyz = [x[m] for x, m in zip(xyz, mask, strict=True)]
+        rgb = [c[m] for c, m in zip(rgb, mask, strict=True)]
     elif isinstance(xyz, torch.Tensor):
-        raise ValueError(f"xyz must be a (B, N, 3) tensor or a list of (N, 3), got {tuple(xyz.shape)}")
+        raise ValueError(
+            f"xyz must be a (B, N, 3) tensor or a list of (N, 3), got {tuple(xyz.shape)}"
+        )
     if len(xyz) != len(rgb) or len(xyz) == 0:
         raise ValueError(f"need as many rgb as xyz clouds (>= 1), got {len(xyz)} and {len(rgb)}")
-    for i, (x, c) in enumerate(zip(xyz, rgb)):
+    for i, (x, c) in enumerate(zip(xyz, rgb, strict=True)):
         check_cloud(x, c, f"cloud {i}", min_points)
     sizes = torch.tensor([len(x) for x in xyz], device=xyz[0].device)
     batch = torch.repeat_interleave(torch.arange(len(xyz), device=sizes.device), sizes)

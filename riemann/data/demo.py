@@ -122,7 +122,8 @@ def read_demo(path: str | os.PathLike, min_points: int = 1) -> Demo:
     meta_raw = data["meta"]
     if meta_raw.dtype.kind != "U" or meta_raw.shape != ():
         raise DemoFormatError(
-            f"{path}: meta must be a 0-d string array of JSON, got {meta_raw.dtype} {meta_raw.shape}"
+            f"{path}: meta must be a 0-d string array of JSON, "
+            f"got {meta_raw.dtype} {meta_raw.shape}"
         )
     try:
         meta = json.loads(str(meta_raw))

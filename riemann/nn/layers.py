@@ -58,7 +58,7 @@ class EquivariantRMSNorm(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         out = []
-        for i, ((mul, ir), sl) in enumerate(zip(self.irreps, self.irreps.slices())):
+        for i, ((mul, ir), sl) in enumerate(zip(self.irreps, self.irreps.slices(), strict=True)):
             block = x[..., sl].reshape(*x.shape[:-1], mul, ir.dim)
             if ir.l == 0:
                 block = block - block.mean(-2, keepdim=True)
@@ -89,7 +89,7 @@ def per_head_dot(
 ) -> torch.Tensor:
     """Invariant attention logits: (E, irreps.dim) x2 -> (E, heads), scaled by 1/sqrt(d)."""
     logits = 0
-    for (mul, ir), sl in zip(irreps, irreps.slices()):
+    for (mul, ir), sl in zip(irreps, irreps.slices(), strict=True):
         q = query[:, sl].reshape(-1, heads, mul // heads, ir.dim)
         k = key[:, sl].reshape(-1, heads, mul // heads, ir.dim)
         logits = logits + (q * k).sum((-1, -2))
@@ -115,7 +115,7 @@ def aggregate_heads(
 ) -> torch.Tensor:
     """Sum of attention-weighted edge values per node; head h weighs its share of channels."""
     weighted = []
-    for (mul, ir), sl in zip(irreps, irreps.slices()):
+    for (mul, ir), sl in zip(irreps, irreps.slices(), strict=True):
         v = values[:, sl].reshape(-1, heads, mul // heads, ir.dim)
         weighted.append((v * alpha[:, :, None, None]).reshape(-1, mul * ir.dim))
     msg = torch.cat(weighted, -1)

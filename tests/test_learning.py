@@ -1,0 +1,57 @@
+"""Learning on synthetic demonstrations: 10 episodes of z-rotations within 90 degrees.
+
+Held-out episodes of the same distribution, and with arbitrary 3D rotations of the mug
+(the generalisation that equivariance buys). Slow: minutes on a 2-core CPU.
+Seeds: training 0..9, validation 10..11, tests 1000..1019 (z90) and 2000..2019 (so3).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import pytest
+
+from riemann.data.demo import demo_dir
+from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
+from riemann.evaluate import evaluate_demos, write_json
+from riemann.fit import main
+from riemann.model import RiEMannPolicy
+
+EPOCHS = int(os.environ.get("RIEMANN_LEARNING_EPOCHS", "60"))
+
+
+@pytest.mark.slow
+def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path):
+    root = tmp_path / "data"
+    write_synthetic_demos(demo_dir(root, TASK, STAGE, "T"), range(10))
+    write_synthetic_demos(demo_dir(root, TASK, STAGE, "val"), range(10, 12))
+    z90 = demo_dir(root, TASK, STAGE, "test_z90")
+    so3 = demo_dir(root, TASK, STAGE, "test_so3")
+    write_synthetic_demos(z90, range(1000, 1020), rotation="z90")
+    write_synthetic_demos(so3, range(2000, 2020), rotation="so3")
+    out = tmp_path / "fit"
+    start = time.perf_counter()
+    main([
+        f"--trainer.max_epochs={EPOCHS}", "--trainer.enable_progress_bar=false",
+        f"--trainer.default_root_dir={out}",
+        f'--trainer.logger=[{{"class_path": "lightning.pytorch.loggers.CSVLogger", '
+        f'"init_args": {{"save_dir": "{out}"}}}}]',
+        f'--trainer.callbacks=[{{"class_path": "lightning.pytorch.callbacks.ModelCheckpoint", '
+        f'"init_args": {{"dirpath": "{out}/ckpt", "monitor": "val/geodesic", '
+        f'"filename": "best"}}}}]',
+        f"--data.root={root}", "--data.val_setting=val", "--data.synthetic_episodes=0",
+        "--data.batch_size=1",
+        "--model.lr_saliency=5e-3", "--model.lr_translation=5e-3", "--model.lr_orientation=5e-3",
+    ])
+    minutes = (time.perf_counter() - start) / 60
+    policy = RiEMannPolicy.load(out / "ckpt" / "best.ckpt")
+    same, rotated = evaluate_demos(policy, z90), evaluate_demos(policy, so3)
+    summary = {"epochs": EPOCHS, "train_minutes": minutes,
+               "z90_mean_geodesic": same["mean_geodesic"],
+               "so3_mean_geodesic": rotated["mean_geodesic"]}
+    write_json(os.environ.get("RIEMANN_LEARNING_OUT", tmp_path / "learning.json"), summary)
+    print(json.dumps(summary))
+    assert same["mean_geodesic"] < 0.10
+    assert rotated["mean_geodesic"] < 0.15
