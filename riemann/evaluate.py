@@ -22,8 +22,11 @@ from riemann.model import RiEMannPolicy
 
 
 def evaluate_demos(policy: RiEMannPolicy, directory: str | Path) -> dict:
-    """Per-episode geodesic distance (and its translation and rotation parts)."""
-    episodes = []
+    """Per-episode geodesic distance and translation error; means over the folder.
+
+    The first episode's scene and poses are kept under ``"example"`` for figures.
+    """
+    episodes, example = [], None
     for path in tqdm(list_demos(directory), desc=f"evaluate {Path(directory).name}", leave=False):
         demo = read_demo(path)
         pred = policy.predict(demo.xyz, demo.rgb)["pose"]
@@ -32,8 +35,10 @@ def evaluate_demos(policy: RiEMannPolicy, directory: str | Path) -> dict:
             "geodesic": float(geodesic_distance(demo.pose, pred)),
             "translation_error": float(np.linalg.norm(pred[:3, 3] - demo.pose[:3, 3])),
         })
+        if example is None:
+            example = (demo.xyz, demo.rgb, demo.pose, pred)
     d = np.array([e["geodesic"] for e in episodes])
-    return {"directory": str(directory), "episodes": episodes,
+    return {"directory": str(directory), "episodes": episodes, "example": example,
             "mean_geodesic": float(d.mean()), "median_geodesic": float(np.median(d))}
 
 
@@ -52,14 +57,27 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--checkpoint", required=True, help="a training checkpoint (.ckpt)")
     parser.add_argument("--demos", required=True, nargs="+", help="folders of demo files")
     parser.add_argument("--out", help="JSON file for the results")
+    parser.add_argument("--figure", help="PNG: the first episode of each folder, frames drawn")
     args = parser.parse_args(argv)
     policy = RiEMannPolicy.load(args.checkpoint)
     results = {str(d): evaluate_demos(policy, d) for d in args.demos}
     for d, r in results.items():
         print(f"{d}: mean geodesic {r['mean_geodesic']:.4f} over {len(r['episodes'])} episodes")
+    if args.figure:
+        figure_of(results, args.figure)
     if args.out:
-        write_json(args.out, results)
+        write_json(args.out, {d: {k: v for k, v in r.items() if k != "example"}
+                              for d, r in results.items()})
     return results
+
+
+def figure_of(results: dict, path: str | Path) -> Path:
+    """True (solid) and predicted (dashed) frames on each folder's first episode."""
+    from riemann.plots import plot_predictions
+
+    scenes = [(*r["example"], f"{Path(d).name}: D_geo {r['episodes'][0]['geodesic']:.3f}")
+              for d, r in results.items()]
+    return plot_predictions(scenes, path)
 
 
 if __name__ == "__main__":

@@ -8,8 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from riemann import RiEMannPolicy
+from riemann import RiEMannPolicy, evaluate
+from riemann.data.demo import read_demo
 from riemann.fit import main
+from riemann.geometry import geodesic_distance
 
 TINY = {
     "saliency": {"layers": 1, "max_degree": 1, "channels": 4},
@@ -51,6 +53,18 @@ def test_fit_writes_checkpoints_that_load_and_predict(synthetic_root, tmp_path):
     rng = np.random.default_rng(0)
     out = policy.predict(0.2 * rng.random((300, 3)), rng.random((300, 3)))
     assert out["pose"].shape == (4, 4) and out["direction"] is None
+
+    # The evaluation front end on the same checkpoint: JSON per episode, and a figure.
+    demos = synthetic_root / "synthetic_mug" / "grasp_handle" / "T"
+    report, figure = tmp_path / "eval.json", tmp_path / "eval.png"
+    evaluate.main(["--checkpoint", str(last), "--demos", str(demos), "--out", str(report),
+                   "--figure", str(figure)])
+    result = json.loads(report.read_text())[str(demos)]
+    assert len(result["episodes"]) == 6
+    first = read_demo(demos / result["episodes"][0]["file"])
+    expected = geodesic_distance(first.pose, policy.predict(first.xyz, first.rgb)["pose"])
+    assert result["episodes"][0]["geodesic"] == pytest.approx(float(expected), rel=1e-6)
+    assert figure.stat().st_size > 10_000
 
 
 def test_interrupted_training_resumes_from_last_checkpoint(synthetic_root, tmp_path):

@@ -10,12 +10,13 @@ from __future__ import annotations
 import json
 import os
 import time
+from pathlib import Path
 
 import pytest
 
 from riemann.data.demo import demo_dir
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
-from riemann.evaluate import evaluate_demos, write_json
+from riemann.evaluate import evaluate_demos, figure_of, write_json
 from riemann.fit import main
 from riemann.model import RiEMannPolicy
 
@@ -51,7 +52,9 @@ def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path):
     summary = {"epochs": EPOCHS, "train_minutes": minutes,
                "z90_mean_geodesic": same["mean_geodesic"],
                "so3_mean_geodesic": rotated["mean_geodesic"]}
-    write_json(os.environ.get("RIEMANN_LEARNING_OUT", tmp_path / "learning.json"), summary)
+    report = Path(os.environ.get("RIEMANN_LEARNING_OUT", tmp_path / "learning.json"))
+    write_json(report, summary)
+    figure_of({"held-out z90": same, "held-out so3": rotated}, report.with_suffix(".png"))
     print(json.dumps(summary))
     assert same["mean_geodesic"] < 0.10
     assert rotated["mean_geodesic"] < 0.15
