@@ -116,12 +116,15 @@ class RiEMannPolicy(nn.Module):
         rgb: torch.Tensor | list[torch.Tensor],
         mask: torch.Tensor | None = None,
         roi_center: torch.Tensor | None = None,
+        pool_center: torch.Tensor | None = None,
     ) -> PolicyOutput:
         """Run on the points exactly as given.
 
         ``xyz``, ``rgb``: (B, N, 3) tensors (with an optional (B, N) bool ``mask`` for
         padding) or lists of (N_i, 3). ``roi_center`` (B, 3) replaces the saliency point as
-        the ROI centre (the ground-truth translation during training); None uses phi.
+        the ROI centre, ``pool_center`` (B, 3) the predicted translation as the centre of
+        the r2 pooling (both the ground-truth translation during training, so that each
+        network learns from correct inputs); None uses the predictions, as at inference.
         """
         points = as_point_batch(xyz, rgb, mask, min_points=self.config.min_roi_points)
         dtype = points.xyz.dtype
@@ -141,7 +144,8 @@ class RiEMannPolicy(nn.Module):
         translation = segment_sum(w_t[:, None] * target_points, roi.batch, B)
 
         vectors = self.orientation(roi.xyz, feats, roi.batch).reshape(-1, self.num_vectors, 3)
-        near = ((roi.xyz - translation[roi.batch]).norm(dim=-1) < self.config.r2).to(dtype)
+        pool = translation if pool_center is None else pool_center.to(dtype)
+        near = ((roi.xyz - pool[roi.batch]).norm(dim=-1) < self.config.r2).to(dtype)
         near_count = segment_sum(near, roi.batch, B)
         # Mean over the points within r2 of the translation; psi1's weights if there are none.
         count = near_count[roi.batch]

@@ -26,8 +26,9 @@ def _plain(value: Any) -> Any:
 class RiEMannModule(L.LightningModule):
     """Trains :class:`RiEMannPolicy`; the checkpoint carries the resolved policy config.
 
-    ``roi_reference``: the ROI centre in training, ``"ground_truth"`` (the authors' code)
-    or ``"saliency"`` (phi's prediction, as at inference). Validation always uses phi.
+    ``roi_reference``: the ROI centre in training, ``"ground_truth"`` (the authors' code;
+    psi2's r2 pooling is then centred on the true translation too) or ``"saliency"``
+    (phi's and psi1's predictions, as at inference). Validation always uses predictions.
     """
 
     def __init__(
@@ -54,7 +55,7 @@ class RiEMannModule(L.LightningModule):
 
     def forward(self, batch: dict[str, Any], use_ground_truth_roi: bool) -> PolicyOutput:
         centre = batch["pose"][:, :3, 3] if use_ground_truth_roi else None
-        return self.policy(batch["xyz"], batch["rgb"], roi_center=centre)
+        return self.policy(batch["xyz"], batch["rgb"], roi_center=centre, pool_center=centre)
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
         h = self.hparams
