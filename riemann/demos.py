@@ -30,11 +30,12 @@ def generate(
     out: Path,
     n_points: int = 8192,
     mesh: str | None = None,
+    instance: str | None = None,
 ) -> tuple[int, list[str]]:
     """Write the demonstrations; returns (files written, failure messages)."""
     written, failures = 0, []
     for s in tqdm(range(seed, seed + episodes), desc=f"{task}/{setting}", unit="episode"):
-        env = make(task, setting, s, n_points=n_points, user_mesh=mesh)
+        env = make(task, setting, s, n_points=n_points, user_mesh=mesh, instance=instance)
         for stage in env.stages:
             xyz, rgb = env.observe()
             target = env.expert(stage)
@@ -66,11 +67,21 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="a mesh file to use as the target object, in its canonical frame",
     )
+    ap.add_argument(
+        "--instance", default=None, help="force a named target instance (e.g. a Table 6 mug)"
+    )
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be at least 1, got {args.episodes}")
     written, failures = generate(
-        args.task, args.setting, args.episodes, args.seed, args.out, args.points, args.mesh
+        args.task,
+        args.setting,
+        args.episodes,
+        args.seed,
+        args.out,
+        args.points,
+        args.mesh,
+        args.instance,
     )
     print(f"wrote {written} demonstration files under {args.out / args.task}")
     for f in failures:

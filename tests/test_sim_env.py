@@ -31,7 +31,7 @@ def test_observation_is_a_coloured_world_cloud(mug_env, mug_cloud):
     assert np.abs(xyz).max() <= CROP_SIDE / 2 + 1e-6
     assert len(np.unique(xyz, axis=0)) == len(xyz)
     on_mug = (mug_cloud.ids == mug_env.target_id).sum()
-    assert on_mug >= 150, f"only {on_mug} points on the mug"
+    assert on_mug >= 300, f"only {on_mug} points on the mug"
     arm = [li.entity.per_scene_id for li in mug_env.arm.get_links()]
     assert np.isin(mug_cloud.ids, arm).sum() > 300  # the robot is in the cloud
 
@@ -126,3 +126,29 @@ def test_missing_vulkan_device_says_how_to_install_the_driver(monkeypatch):
     monkeypatch.setattr(builder.sapien, "Scene", no_device)
     with pytest.raises(RenderDeviceError, match="mesa-vulkan-drivers"):
         builder.create_scene()
+
+
+def test_a_table6_mug_can_be_forced_into_a_setting():
+    env = make("mug_on_rack", "NP", SEED, instance="flat")
+    assert env.meta("pick")["instance"] == "flat"
+    assert env.meta("pick")["instance_params"]["height"] == 0.09
+    with pytest.raises(ValueError, match="unknown instance 'huge'.*original, flat"):
+        make("mug_on_rack", "NP", SEED, instance="huge")
+
+
+def test_the_table_share_splits_the_budget_between_table_and_scene():
+    from riemann.sim.cameras import Cloud, downsample
+
+    rng = np.random.default_rng(0)
+    r, a = np.sqrt(rng.uniform(0.3**2, 0.7**2, 40000)), rng.uniform(0, np.pi, 40000)
+    table = np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(r)], axis=1)  # semicircle
+    ball = rng.normal(size=(20000, 3))
+    ball = 0.12 * ball / np.linalg.norm(ball, axis=1, keepdims=True) + [0.5, 0.2, 0.2]
+    xyz = np.concatenate([table, ball]).astype(np.float32)
+    ids = np.r_[np.zeros(len(table), int), np.ones(len(ball), int)]
+    cloud = Cloud(xyz, np.full_like(xyz, 0.5), ids)
+    shared = downsample(cloud, 1000, table_share=0.2)
+    plain = downsample(cloud, 1000, table_share=None)
+    assert len(shared.xyz) == len(plain.xyz) == 1000
+    assert (shared.ids == 0).sum() == 200
+    assert (shared.ids == 1).sum() > 3 * (plain.ids == 1).sum()

@@ -22,9 +22,9 @@ def test_expert_succeeds_in_19_of_20_episodes(task, setting):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("kind", ["3cm", "30deg"])
 @pytest.mark.parametrize("task", TASKS)
-def test_actions_moved_3_cm_mostly_fail(task):
-    rng = np.random.default_rng(0)
-    stage = make(task, "T", TEST_SEED_START).stages[0]
-    fails = sum(not run_episode(make(task, "T", s), stage, "3cm", rng)["success"] for s in SEEDS)
+def test_perturbed_actions_mostly_fail(task, kind):
+    rng = np.random.default_rng([TASKS.index(task), len(kind), len("all")])  # as the oracle
+    fails = sum(not run_episode(make(task, "T", s), "all", kind, rng)["success"] for s in SEEDS)
     assert fails > len(SEEDS) / 2

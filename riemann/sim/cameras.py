@@ -2,9 +2,16 @@
 
 Pipeline of one observation (paper section 5.1 and appendix A.5): render the six views,
 lift every valid depth pixel to the world frame, fuse, crop to the 2 m cube at the table
-centre, thin to one point per 12 mm voxel (finer than the ~16 mm spacing of 8192 points
-on this scene; it bounds the sampler's cost whatever the camera distance), and
+centre, thin per voxel (it bounds the sampler's cost whatever the camera distance), and
 farthest-point sample the configured number of points (8192 by default) with open3d.
+
+Plain FPS spreads points evenly over visible area, and 1.6 m^2 of empty table top then
+takes about 70 % of the cloud: a mug keeps about 190 points, the plane model about 70.
+By default the table's slab (known, static geometry) therefore gets a fixed share of the
+points (``TABLE_SHARE``, 20 %) and the rest of the scene (robot, receivers, objects) the
+remainder, each by its own FPS: the mug then keeps about 570 points, the faucet about
+580, the plane about 135. Within the objects the sampling is still plain FPS, so it does
+not depend on an object's orientation. ``table_share=None`` gives the single plain FPS.
 Each point keeps the id of the actor it came from, read from the renderer's
 segmentation, so tests can count the points on the target object.
 """
@@ -18,12 +25,14 @@ import open3d as o3d
 import sapien
 from scipy.spatial import cKDTree
 
-from riemann.data.pointcloud import crop_to_cube
 from riemann.sim.builder import to_sapien
+from riemann.sim.table import on_table_slab
 
 WIDTH, HEIGHT, FOVY = 320, 240, np.deg2rad(60.0)
 CROP_CENTER, CROP_SIDE = (0.0, 0.0, 0.0), 2.0
 VOXEL = 0.012
+FINE_VOXEL = 0.008  # off the table, where most points go with a table share
+TABLE_SHARE = 0.2
 
 
 def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -62,9 +71,12 @@ class Cloud:
 class CameraRig:
     """The six cameras of one scene and the fusion pipeline."""
 
-    def __init__(self, scene: sapien.Scene, n_points: int = 8192) -> None:
+    def __init__(
+        self, scene: sapien.Scene, n_points: int = 8192, table_share: float | None = TABLE_SHARE
+    ) -> None:
         self.scene = scene
         self.n_points = n_points
+        self.table_share = table_share
         self.cameras = []
         for i, pose in enumerate(camera_poses()):
             cam = scene.add_camera(f"camera_{i}", WIDTH, HEIGHT, FOVY, 0.05, 4.0)
@@ -92,7 +104,7 @@ class CameraRig:
 
     def observe(self) -> Cloud:
         """One observation: capture, crop, voxel-thin and farthest-point sample."""
-        return downsample(self.capture(), self.n_points)
+        return downsample(self.capture(), self.n_points, self.table_share)
 
 
 def _voxel_first(cloud: Cloud, voxel: float) -> Cloud:
@@ -106,14 +118,39 @@ def _voxel_first(cloud: Cloud, voxel: float) -> Cloud:
     return Cloud(cloud.xyz[first], cloud.rgb[first], cloud.ids[first])
 
 
-def downsample(cloud: Cloud, n_points: int) -> Cloud:
-    """Crop to the 2 m cube, thin per voxel and farthest-point sample ``n_points``."""
+def _fps(cloud: Cloud, k: int) -> Cloud:
+    """Farthest-point sample ``k`` points (all when there are no more), open3d's FPS."""
+    if len(cloud.xyz) <= k:
+        return cloud
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud.xyz.astype(np.float64)))
+    sampled = np.asarray(pcd.farthest_point_down_sample(k).points)
+    _, idx = cKDTree(cloud.xyz).query(sampled)
+    return Cloud(cloud.xyz[idx], cloud.rgb[idx], cloud.ids[idx])
+
+
+def _take(cloud: Cloud, mask: np.ndarray) -> Cloud:
+    return Cloud(cloud.xyz[mask], cloud.rgb[mask], cloud.ids[mask])
+
+
+def downsample(cloud: Cloud, n_points: int, table_share: float | None = TABLE_SHARE) -> Cloud:
+    """Crop to the 2 m cube, thin per voxel and farthest-point sample ``n_points``.
+
+    With ``table_share`` None, one FPS over the whole cloud. With a share, the table's
+    slab (known static geometry, :func:`riemann.sim.table.on_table_slab`) gets that share
+    of the points and everything else (robot, objects) the rest, each by its own FPS, so
+    the objects are not starved by 1.6 m^2 of empty table top.
+    """
     keep = np.all(np.abs(cloud.xyz - np.asarray(CROP_CENTER)) <= CROP_SIDE / 2, axis=1)
-    xyz, rgb = crop_to_cube(cloud.xyz, cloud.rgb, CROP_CENTER, CROP_SIDE)
-    thin = _voxel_first(Cloud(xyz, rgb, cloud.ids[keep]), VOXEL)
-    if len(thin.xyz) <= n_points:
-        return thin
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(thin.xyz.astype(np.float64)))
-    sampled = np.asarray(pcd.farthest_point_down_sample(n_points).points)
-    _, idx = cKDTree(thin.xyz).query(sampled)
-    return Cloud(thin.xyz[idx], thin.rgb[idx], thin.ids[idx])
+    cropped = _take(cloud, keep)
+    if table_share is None:
+        return _fps(_voxel_first(cropped, VOXEL), n_points)
+    slab = on_table_slab(cropped.xyz)
+    table = _voxel_first(_take(cropped, slab), VOXEL)
+    rest = _voxel_first(_take(cropped, ~slab), FINE_VOXEL)
+    k_rest = min(len(rest.xyz), n_points - min(len(table.xyz), round(table_share * n_points)))
+    a, b = _fps(rest, k_rest), _fps(table, n_points - k_rest)
+    return Cloud(
+        np.concatenate([a.xyz, b.xyz]),
+        np.concatenate([a.rgb, b.rgb]),
+        np.concatenate([a.ids, b.ids]),
+    )

@@ -13,11 +13,18 @@ import numpy as np
 
 from riemann.geometry import rigid_transform_error
 from riemann.sim.builder import build_actor, create_scene
-from riemann.sim.cameras import CameraRig
+from riemann.sim.cameras import TABLE_SHARE, CameraRig
 from riemann.sim.robot import FloatingGripper, load_panda_arm
 from riemann.sim.settings import STAGES, check_task_setting, sample_layout
 from riemann.sim.table import table_parts
-from riemann.sim.tasks import TASK_CLASSES, Direction, Task, TurnFaucet, instance_names
+from riemann.sim.tasks import (
+    TASK_CLASSES,
+    Direction,
+    Task,
+    TurnFaucet,
+    all_instances,
+    instance_names,
+)
 
 MAX_ATTEMPTS = 25
 
@@ -39,9 +46,22 @@ class Env:
     """One episode. Use :func:`make`; see the module docstring."""
 
     def __init__(
-        self, task: str, setting: str, seed: int, n_points: int = 8192, user_mesh: str | None = None
+        self,
+        task: str,
+        setting: str,
+        seed: int,
+        n_points: int = 8192,
+        user_mesh: str | None = None,
+        instance: str | None = None,
+        table_share: float | None = TABLE_SHARE,
     ) -> None:
         check_task_setting(task, setting)
+        self.table_share = table_share
+        if instance is not None and instance not in all_instances(task):
+            raise ValueError(
+                f"{task}: unknown instance {instance!r}; expected one of "
+                f"{', '.join(all_instances(task))}"
+            )
         self.task_name, self.setting, self.seed = task, setting, int(seed)
         self.stages: tuple[str, ...] = STAGES[task]
         self.n_points = n_points
@@ -49,6 +69,8 @@ class Env:
         reasons = []
         for attempt in range(MAX_ATTEMPTS):
             layout = sample_layout(task, setting, seed, instance_names(task), attempt)
+            if instance is not None:
+                layout.instance = instance
             self._build(layout, user_mesh)
             why = self.task.resting() or self.task.feasible()
             if why is None:
@@ -68,7 +90,7 @@ class Env:
         self.task: Task = TASK_CLASSES[layout.task](self.scene, layout, self.gripper, user_mesh)
         dropped = layout.target.rotation is not None or bool(layout.distractors)
         self.task.settle(360 if dropped else 60)
-        self.rig = CameraRig(self.scene, self.n_points)
+        self.rig = CameraRig(self.scene, self.n_points, self.table_share)
         self.layout = layout
 
     # -- the API -----------------------------------------------------------------------
@@ -149,11 +171,30 @@ class Env:
 
 
 def make(
-    task: str, setting: str, seed: int, n_points: int = 8192, user_mesh: str | None = None
+    task: str,
+    setting: str,
+    seed: int,
+    n_points: int = 8192,
+    user_mesh: str | None = None,
+    instance: str | None = None,
+    table_share: float | None = TABLE_SHARE,
 ) -> Env:
     """Build the episode ``seed`` of ``task`` in ``setting`` (see :class:`Env`).
 
     ``user_mesh``: a mesh file to use as the target object (Mug on Rack, Plane on Shelf),
     in the canonical frame of that object (see :mod:`riemann.assets`).
+    ``instance``: force a named instance instead of the setting's draw, e.g. a paper
+    Table 6 mug (``"flat"``, ``"tall"``, ``"fat"``, ``"new"``) in setting NP.
+    ``table_share``: the share of the points given to the table's slab, the rest going to
+    the robot and the objects (see :func:`riemann.sim.cameras.downsample`); None samples
+    the whole cloud by one farthest-point sampling.
     """
-    return Env(task, setting, seed, n_points=n_points, user_mesh=user_mesh)
+    return Env(
+        task,
+        setting,
+        seed,
+        n_points=n_points,
+        user_mesh=user_mesh,
+        instance=instance,
+        table_share=table_share,
+    )

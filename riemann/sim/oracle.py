@@ -19,13 +19,30 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
 from riemann.sim.env import Env, make
 from riemann.sim.settings import SETTINGS, TASKS, TEST_SEED_START
-from riemann.sim.tasks import perturb
 
 PERTURBATIONS = {"3cm": (0.03, 0.0), "30deg": (0.0, np.deg2rad(30.0))}
+
+
+def perturb(
+    pose: np.ndarray, rng: np.random.Generator, distance: float = 0.0, angle: float = 0.0
+) -> np.ndarray:
+    """``pose`` moved ``distance`` m in a random direction and turned ``angle`` rad about a
+    random axis through its origin (for checking that the success test can fail)."""
+    out = pose.copy()
+    if distance:
+        d = rng.normal(size=3)
+        out[:3, 3] += distance * d / np.linalg.norm(d)
+    if angle:
+        axis = rng.normal(size=3)
+        out[:3, :3] = (
+            Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix() @ pose[:3, :3]
+        )
+    return out
 
 
 def run_episode(

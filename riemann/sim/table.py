@@ -113,3 +113,19 @@ def table_parts(wedge_angle: float = np.deg2rad(15.0)) -> list[trimesh.Trimesh]:
             parts.append(convex_part(np.array(pts), TABLE_COLOR))
     parts.append(cylinder_part(PEDESTAL_RADIUS, -0.12, 0.0, PEDESTAL_COLOR, n=32))
     return parts
+
+
+def on_table_slab(xyz: np.ndarray, tolerance: float = 0.004) -> np.ndarray:
+    """Whether each point of ``xyz`` (M, 3) lies on the table's slab (top or edges).
+
+    Pure geometry of the known, static table (no renderer segmentation), so a real
+    set-up can do the same with its measured table planes.
+    """
+    r = np.linalg.norm(xyz[:, :2], axis=1)
+    angle = np.mod(np.arctan2(xyz[:, 1], xyz[:, 0]), 2 * np.pi)
+    height = np.full(len(xyz), np.nan)
+    for reg in REGIONS.values():
+        height[(angle >= reg.start) & (angle < reg.stop)] = reg.height
+    ring = (r >= INNER_RADIUS - tolerance) & (r <= OUTER_RADIUS + tolerance)
+    z = xyz[:, 2]
+    return ring & (z <= height + tolerance) & (z >= height - THICKNESS - tolerance)

@@ -1,0 +1,126 @@
+"""Mug on Rack: pick the mug by its rim, hang it by its handle on the rack's top peg.
+
+Success: pick, the mug rose at least 10 cm with the hand that lifted it by 15 cm; place,
+2 s after release the mug's handle hole is threaded on the top peg, the mug touches the
+rack and its lowest point is more than 5 cm above the table (off the rack's base).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from riemann.assets import RackParams, load_user_parts, mug_parts, peg_frame, rack_parts
+from riemann.assets.mug import mug_keypoints
+from riemann.sim.builder import build_actor
+from riemann.sim.table import REGIONS
+from riemann.sim.tasks.base import (
+    PRE_DISTANCE,
+    Direction,
+    Obstacle,
+    Task,
+    frame,
+    lowest_point,
+    placement_pose,
+    resting_check,
+    result,
+)
+from riemann.sim.tasks.instances import all_instances
+
+
+class MugOnRack(Task):
+    """Pick the mug by its rim (opposite the handle); hang it by the handle on the top peg."""
+
+    name = "mug_on_rack"
+
+    def __init__(self, scene, layout, gripper, user_mesh=None):
+        super().__init__(scene, layout, gripper, user_mesh)
+        self.params = all_instances(self.name)[layout.instance]
+        self.target_parts = (
+            load_user_parts(user_mesh, self.params.color) if user_mesh else mug_parts(self.params)
+        )
+        self.rack_params = RackParams()
+        self.rack_pose = placement_pose(layout.receiver, rack_parts(self.rack_params), 0.0)
+        self.receiver_pose = self.rack_pose
+        self.rack = build_actor(
+            scene, rack_parts(self.rack_params), "rack", self.rack_pose, "static"
+        )
+        self.obstacles.append(Obstacle(layout.receiver.xy, 0.17, self.rack_pose[2, 3] + 0.7))
+        self.rim, self.hole = mug_keypoints(self.target_parts)
+        drop = 0.0015 if layout.target.rotation is None else 0.02
+        self.mug = build_actor(
+            scene,
+            self.target_parts,
+            "mug",
+            placement_pose(layout.target, self.target_parts, drop),
+            density=400.0,
+        )
+
+    @property
+    def target_entity(self):
+        return self.mug
+
+    def grasp(self) -> np.ndarray:
+        """``G``: the TCP in the mug frame, approaching the rim from above, closing radially."""
+        return frame(np.array([0, 1.0, 0]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), self.rim)
+
+    def hang_pose(self) -> np.ndarray:
+        """``H``: the mug in the rack frame with the top peg through its handle hole.
+
+        The handle points up and the hole's axis (mug y) lies along the peg, so the mug
+        body hangs below the peg.
+        """
+        peg = self.rack_params.top_peg()
+        F = peg_frame(self.rack_params, self.rack_params.pole_radius + 0.62 * peg.length)
+        M = frame(
+            np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.zeros(3)
+        )  # mug axes in the peg frame: x up, y along the peg
+        hole = np.eye(4)
+        hole[:3, 3] = self.hole
+        return F @ M @ np.linalg.inv(hole)
+
+    def on_top_peg(self) -> bool:
+        """Whether the handle hole is threaded on the top peg (within 2.5 cm of its axis)."""
+        peg = self.rack_params.top_peg()
+        root = self.rack_pose @ np.array([0.0, 0.0, peg.height, 1.0])
+        axis = self.rack_pose[:3, :3] @ peg.axis()
+        hole = (self.target_pose() @ np.append(self.hole, 1.0))[:3] - root[:3]
+        along = float(hole @ axis)
+        off = float(np.linalg.norm(hole - along * axis))
+        return 0.0 < along < peg.length + self.rack_params.pole_radius and off < 0.025
+
+    def expert(self, stage: str) -> dict:
+        if stage == "pick":
+            return {"pose": self.target_pose() @ self.grasp(), "direction": None}
+        in_gripper = np.linalg.inv(self.gripper.tcp_pose()) @ self.target_pose()
+        if not self.held(self.mug):
+            in_gripper = np.linalg.inv(self.grasp())
+        return {
+            "pose": self.rack_pose @ self.hang_pose() @ np.linalg.inv(in_gripper),
+            "direction": None,
+        }
+
+    def resting(self):
+        return resting_check(self.mug, self.layout.target)
+
+    def feasible(self):
+        pose = self.expert("pick")["pose"]
+        pre = pose.copy()
+        pre[:3, 3] -= PRE_DISTANCE * pose[:3, 2]
+        return self.path_clear(pose, pre)
+
+    def execute(self, stage: str, pose: np.ndarray, direction: Direction | None) -> dict:
+        if stage == "pick":
+            return self.pick(pose, self.mug)
+        peg_axis = self.rack_pose[:3, :3] @ self.rack_params.top_peg().axis()
+        pre = pose.copy()
+        pre[:3, 3] += 0.12 * peg_axis
+        why = self.insert_and_release(pose, pre, self.mug)
+        if why:
+            return result(False, why)
+        table_top = REGIONS[self.layout.receiver.region].height
+        low = lowest_point(self.target_parts, self.target_pose())
+        if low < table_top + 0.05:
+            return result(False, "fell off: the mug is down on the table or the rack's base")
+        if not self.touching(self.mug, self.rack) or not self.on_top_peg():
+            return result(False, "fell off: the mug does not hang on the top peg")
+        return result(True, "hangs on the top peg")

@@ -1,0 +1,113 @@
+"""Plane on Shelf: pick the plane by the middle of its body, put it on the shelf's supports.
+
+Success: pick, as for the mug; place, 2 s after release the plane rests on the shelf,
+level within 20 degrees, inside the supports' span, with its lowest point above the
+bottom board (which it must not touch).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from riemann.assets import ShelfParams, load_user_parts, plane_parts, shelf_parts
+from riemann.sim.builder import build_actor
+from riemann.sim.tasks.base import (
+    PRE_DISTANCE,
+    Direction,
+    Obstacle,
+    Task,
+    frame,
+    lowest_point,
+    placement_pose,
+    resting_check,
+    result,
+)
+from riemann.sim.tasks.instances import all_instances
+
+
+class PlaneOnShelf(Task):
+    """Pick the plane by the middle of its body; put it on the shelf's two supports."""
+
+    name = "plane_on_shelf"
+
+    def __init__(self, scene, layout, gripper, user_mesh=None):
+        super().__init__(scene, layout, gripper, user_mesh)
+        self.params = all_instances(self.name)[layout.instance]
+        self.target_parts = (
+            load_user_parts(user_mesh, self.params.color) if user_mesh else plane_parts(self.params)
+        )
+        self.shelf_params = ShelfParams()
+        self.shelf_pose = placement_pose(layout.receiver, shelf_parts(self.shelf_params), 0.0)
+        self.receiver_pose = self.shelf_pose
+        self.shelf = build_actor(
+            scene, shelf_parts(self.shelf_params), "shelf", self.shelf_pose, "static"
+        )
+        self.obstacles.append(Obstacle(layout.receiver.xy, 0.25, self.shelf_pose[2, 3] + 0.33))
+        drop = 0.0015 if layout.target.rotation is None else 0.02
+        self.plane = build_actor(
+            scene,
+            self.target_parts,
+            "plane",
+            placement_pose(layout.target, self.target_parts, drop),
+            density=300.0,
+        )
+
+    @property
+    def target_entity(self):
+        return self.plane
+
+    def grasp(self) -> np.ndarray:
+        """``G``: from above, just ahead of the wings, closing across the fuselage."""
+        p = self.params
+        return frame(
+            np.array([-1.0, 0, 0]),
+            np.array([0, 1.0, 0]),
+            np.array([0, 0, -1.0]),
+            np.array([p.grasp_x(), 0.0, 0.6 * p.body_height]),
+        )
+
+    def goal_pose(self) -> np.ndarray:
+        """``H``: the plane on the supports, centred, nose along the shelf's x, 5 mm up."""
+        H = np.eye(4)
+        H[:3, 3] = [0.0, 0.0, self.shelf_params.support_top() + 0.005]
+        return H
+
+    def expert(self, stage: str) -> dict:
+        if stage == "pick":
+            return {"pose": self.target_pose() @ self.grasp(), "direction": None}
+        in_gripper = np.linalg.inv(self.gripper.tcp_pose()) @ self.target_pose()
+        if not self.held(self.plane):
+            in_gripper = np.linalg.inv(self.grasp())
+        return {
+            "pose": self.shelf_pose @ self.goal_pose() @ np.linalg.inv(in_gripper),
+            "direction": None,
+        }
+
+    def resting(self):
+        return resting_check(self.plane, self.layout.target)
+
+    def feasible(self):
+        pose = self.expert("pick")["pose"]
+        pre = pose.copy()
+        pre[:3, 3] -= PRE_DISTANCE * pose[:3, 2]
+        return self.path_clear(pose, pre)
+
+    def execute(self, stage: str, pose: np.ndarray, direction: Direction | None) -> dict:
+        if stage == "pick":
+            return self.pick(pose, self.plane)
+        pre = pose.copy()
+        pre[:3, 3] -= 0.15 * self.shelf_pose[:3, 1]  # out of the open front
+        why = self.insert_and_release(pose, pre, self.plane)
+        if why:
+            return result(False, why)
+        rel = np.linalg.inv(self.shelf_pose) @ self.target_pose()
+        low = lowest_point(self.target_parts, self.target_pose()) - self.shelf_pose[2, 3]
+        tilt = np.degrees(np.arccos(np.clip(rel[2, 2], -1, 1)))
+        inside = abs(rel[0, 3]) < self.shelf_params.width / 2 and abs(rel[1, 3]) < 0.1
+        if low < self.shelf_params.board + 0.01 or not inside:
+            return result(False, "fell off: the plane is not on the supports")
+        if tilt > 20:
+            return result(False, f"fell off: the plane rests tilted by {tilt:.0f} degrees")
+        if not self.touching(self.plane, self.shelf):
+            return result(False, "fell off: the plane does not rest on the shelf")
+        return result(True, "rests on the supports")

@@ -1,0 +1,33 @@
+"""The demonstration CLI writes every stage in the shared format."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from riemann.data.demo import demo_dir, demo_filename, read_demo
+from riemann.demos import main
+
+
+def test_cli_writes_readable_demos_for_every_stage(tmp_path, capsys):
+    main(
+        [
+            "--task",
+            "mug_on_rack",
+            "--setting",
+            "T",
+            "--episodes",
+            "1",
+            "--seed",
+            "3",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    pick = read_demo(demo_dir(tmp_path, "mug_on_rack", "pick", "T") / demo_filename(3))
+    place = read_demo(demo_dir(tmp_path, "mug_on_rack", "place", "T") / demo_filename(3))
+    assert pick.xyz.shape == (8192, 3) and pick.direction is None
+    assert pick.meta["task"] == "mug_on_rack" and pick.meta["seed"] == 3
+    assert pick.meta["stage"] == "pick" and place.meta["stage"] == "place"
+    assert "receiver_pose" in place.meta and "instance_params" in place.meta
+    assert not np.array_equal(pick.xyz, place.xyz)  # the place scene shows the mug in hand
+    assert "wrote 2 demonstration files" in capsys.readouterr().out
