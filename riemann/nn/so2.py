@@ -136,6 +136,7 @@ class SO2AttentionLayer(nn.Module):
         self.self_interaction = o3.Linear(irreps_node, self.irreps_pre_gate)
         self.norm = EquivariantRMSNorm(self.irreps_pre_gate)
         self.residual = irreps_node == self.hidden
+        self.logit_scale = 1 / math.sqrt(self.hidden.dim / self.heads)  # as per_head_dot
         self.register_buffer("to_coefficients", coefficient_index(C, lmax), persistent=False)
         self.register_buffer(
             "from_coefficients", torch.argsort(coefficient_index(C, lmax)), persistent=False
@@ -157,7 +158,7 @@ class SO2AttentionLayer(nn.Module):
         msg = torch.bmm(rotation[:, : y.shape[1]].transpose(1, 2), y)  # (E, K, C)
         q = self.query(h).index_select(1, self.to_coefficients).view(N, -1, H, C // H)
         logits = (q[graph.dst] * msg.view(-1, msg.shape[1], H, C // H)).sum((1, 3))
-        alpha = neighbour_softmax(logits / math.sqrt(self.hidden.dim / H), envelope, graph.dst, N)
+        alpha = neighbour_softmax(logits * self.logit_scale, envelope, graph.dst, N)
         weighted = (msg.view(-1, msg.shape[1], H, C // H) * alpha[:, None, :, None]).flatten(1)
         gates = (gates.view(-1, H, self.num_gates // H) * alpha[:, :, None]).flatten(1)
         total = weighted.new_zeros(N, weighted.shape[1]).index_add_(0, graph.dst, weighted)
