@@ -33,6 +33,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +72,7 @@ def keep_freed_memory() -> None:
 
 
 # ---------------------------------------------------------------------------- scenes
+@cache
 def scene(points: int, seed: int = 0, spacing: float | None = 0.01):
     """A synthetic mug-on-table cloud of ``points`` points: (xyz, rgb) float32 arrays.
 
