@@ -1,4 +1,4 @@
-# The embedded default of `python -m riemann.fit`: the CPU preset on synthetic mug-handle
+# The embedded default of `python -m riemann.fit`: the CPU preset on synthetic mug-rim
 # demonstrations (generated on first use), a few minutes on a 2-core CPU.
 seed_everything: 0
 trainer:
@@ -32,7 +32,7 @@ model:
 data:
   root: data
   task: synthetic_mug
-  stage: grasp_handle
+  stage: grasp_rim
   setting: T
   synthetic_episodes: 12
   val_fraction: 0.2

@@ -55,7 +55,7 @@ def test_fit_writes_checkpoints_that_load_and_predict(synthetic_root, tmp_path):
     assert out["pose"].shape == (4, 4) and out["direction"] is None
 
     # The evaluation front end on the same checkpoint: JSON per episode, and a figure.
-    demos = synthetic_root / "synthetic_mug" / "grasp_handle" / "T"
+    demos = synthetic_root / "synthetic_mug" / "grasp_rim" / "T"
     report, figure = tmp_path / "eval.json", tmp_path / "eval.png"
     evaluate.main(["--checkpoint", str(last), "--demos", str(demos), "--out", str(report),
                    "--figure", str(figure)])

@@ -1,9 +1,11 @@
 """Synthetic demonstrations: a procedural mug as points on a table, a handle grasp target.
 
 For tests and smoke runs without the simulator. The mug comes from
-:mod:`riemann.assets` (the same meshes the simulator builds). The target grasps the
-upper arc of the handle from above, which is fixed in the mug's frame, so it moves
-exactly with the mug. Two pose distributions:
+:mod:`riemann.assets` (the same meshes the simulator builds). The target grasps the rim
+straight above the handle, from above, fingers closing across the wall: fixed in the
+mug's frame, so it moves exactly with the mug, and determined by local geometry (the rim
+says where up is, the wall's curvature and the handle below say which way is out), which
+is what a policy with small receptive fields can learn. Two pose distributions:
 
 * ``"z90"``: upright on the table, rotated about z by up to 90 degrees (setting T),
 * ``"so3"``: an arbitrary 3D rotation, lowered until it rests on the table (setting NP).
@@ -18,26 +20,23 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
-from riemann.assets.mug import TRAIN_MUGS, MugParams, handle_path, mug_surface
+from riemann.assets.mug import TRAIN_MUGS, MugParams, mug_surface
 from riemann.data.demo import Demo, demo_filename, write_demo
 from riemann.data.pointcloud import farthest_point_sample
 
-TASK, STAGE = "synthetic_mug", "grasp_handle"
+TASK, STAGE = "synthetic_mug", "grasp_rim"
 SETTINGS = {"z90": "T", "so3": "NP"}
 TABLE_COLOR = (0.55, 0.5, 0.45)
 
 
-def handle_grasp(mug: MugParams) -> np.ndarray:
-    """Grasp pose in the mug frame (4x4): on the handle's centre line, a third of the way
-    along it from the top, approaching straight down, fingers closing along y."""
-    path = handle_path(mug)
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    s = np.concatenate([[0], np.cumsum(seg)])
-    point = np.array([np.interp(s[-1] / 3, s, path[:, i]) for i in range(3)])
+def rim_grasp(mug: MugParams, depth: float = 0.015) -> np.ndarray:
+    """Grasp pose in the mug frame (4x4): mid-wall on the rim above the handle (+x side),
+    ``depth`` below the top, approaching straight down, fingers closing along x."""
+    z = mug.height - depth
     T = np.eye(4)
-    # columns: x = y cross z, y = closing axis (world y), z = approach axis (down).
-    T[:3, :3] = np.array([[-1.0, 0, 0], [0, 1, 0], [0, 0, -1]])
-    T[:3, 3] = point
+    # columns: x = y cross z (mug +y), y = closing axis (mug +x), z = approach (down).
+    T[:3, :3] = np.array([[0.0, 1, 0], [1, 0, 0], [0, 0, -1]])
+    T[:3, 3] = [mug.radius_at(z) - mug.wall / 2, 0.0, z]
     return T
 
 
@@ -81,7 +80,7 @@ def synthetic_demo(
         "seed": seed,
         "objects": {"mug": {"instance": mug.name, "pose": T.tolist()}},
     }
-    return Demo(xyz=xyz, rgb=rgb, pose=T @ handle_grasp(mug), meta=meta)
+    return Demo(xyz=xyz, rgb=rgb, pose=T @ rim_grasp(mug), meta=meta)
 
 
 def write_synthetic_demos(
