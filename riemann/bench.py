@@ -32,6 +32,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -40,7 +41,7 @@ import numpy as np
 import torch
 from e3nn import o3
 
-from riemann.data import sampling
+from riemann.data import pointcloud, sampling
 from riemann.data.batch import as_point_batch
 from riemann.data.pointcloud import crop_to_cube, farthest_point_sample, voxel_downsample
 from riemann.data.synthetic import synthetic_demo
@@ -346,23 +347,40 @@ def _policy_graph_sizes(policy: RiEMannPolicy, xyz: np.ndarray, rgb: np.ndarray)
     return f"{len(x)} / {phi.src.numel()} (phi), {out.roi.xyz.shape[0]} / {psi.src.numel()} (psi)"
 
 
+@contextmanager
+def fast_fps():
+    """Let :func:`riemann.data.pointcloud.preprocess_cloud` use :mod:`riemann.data.sampling`."""
+    original = pointcloud.farthest_point_sample
+    pointcloud.farthest_point_sample = sampling.farthest_point_sample
+    try:
+        yield
+    finally:
+        pointcloud.farthest_point_sample = original
+
+
 def bench_policy(report: Report, args) -> None:
-    report.add(f"## Whole policy: `predict` on a raw {args.scene_points}-point scene (ms, "
-               "pre-processing included)", "")
+    report.add(f"## Whole policy on a raw {args.scene_points}-point scene (ms): `predict` "
+               "(pre-processing included), and the networks alone on the pre-processed cloud",
+               "")
     xyz, rgb, _ = scene(args.scene_points, spacing=None)
     rows = []
     for preset in args.presets:
         path = PRESETS[preset]
-        times, sizes = {}, ""
         for b in BACKBONES:
             torch.manual_seed(0)
             policy = RiEMannPolicy.from_yaml(path, {"backbone": b}).eval()
             sizes = _policy_graph_sizes(policy, xyz, rgb)
+            # The tp paper preset takes minutes per call here: one run.
             budget = args.budget if not (b == "tp" and preset == "paper") else 0.0
-            times[b] = measure(lambda p=policy: p.predict(xyz, rgb), args.repeats, budget)
-        rows.append([preset, sizes, times["tp"].text(), times["so2"].text(),
-                     _ratio(times["tp"], times["so2"])])
-    report.table(["preset", "nodes / edges", "tp", "so2", "tp/so2"], rows)
+            predict = measure(lambda p=policy: p.predict(xyz, rgb), args.repeats, budget)
+            with fast_fps():
+                fast = measure(lambda p=policy: p.predict(xyz, rgb), args.repeats, budget)
+            cloud = [torch.as_tensor(a, dtype=torch.float32) for a in policy.preprocess(xyz, rgb)]
+            with torch.no_grad():
+                nets = measure(lambda p=policy, c=cloud: p([c[0]], [c[1]]), args.repeats, budget)
+            rows.append([preset, b, sizes, predict.text(), fast.text(), nets.text()])
+    report.table(["preset", "backbone", "nodes / edges", "predict", "predict, open3d FPS",
+                  "networks only"], rows)
     if args.memory:
         probe = _probe_memory({"kind": "training", "backbone": "so2", "batch": args.train_batch,
                                "points": args.scene_points, "threads": args.threads})
@@ -481,8 +499,8 @@ def main(argv: list[str] | None = None) -> Path:
         "machine: other jobs ran meanwhile, so absolute times are pessimistic; ratios come "
         "from interleaved or back-to-back runs). Times are `wall (CPU)` ms: CPU is the "
         "process time of all threads, the steadier figure when the machine is shared. "
-        "Command: `python -m riemann.bench"
-        f"{' --quick' if args.quick else ''}`.", "",
+        f"Command: `python -m riemann.bench {' '.join(sys.argv[1:] if argv is None else argv)}`.",
+        "",
     )
     start = time.perf_counter()
     bench_layer(report, args)
