@@ -258,10 +258,16 @@ class Report:
         self.lines.extend(lines)
 
     def table(self, header: list[str], rows: list[list[str]]) -> None:
-        self.add("| " + " | ".join(header) + " |", "|" + "---|" * len(header))
+        self.header(header)
         for row in rows:
-            self.add("| " + " | ".join(row) + " |")
+            self.row(row)
         self.add("")
+
+    def header(self, header: list[str]) -> None:
+        self.add("| " + " | ".join(header) + " |", "|" + "---|" * len(header))
+
+    def row(self, row: list[str]) -> None:
+        self.add("| " + " | ".join(row) + " |")
 
 
 def _ratio(tp: Timing, so2: Timing) -> str:
@@ -301,7 +307,8 @@ def bench_layer(report: Report, args) -> None:
 def bench_networks(report: Report, args) -> None:
     report.add(f"## One network ({args.layers} layers, 8 channels, radius 0.07 m, 32 "
                "neighbours): median ms, peak MB", "")
-    rows = []
+    report.header(["L", "points", "edges", "tp fwd", "tp fwd+bwd", "tp MB", "so2 fwd",
+                   "so2 fwd+bwd", "so2 MB", "fwd tp/so2", "fwd+bwd tp/so2"])
     for degree in args.degrees:
         too_slow = dict.fromkeys(BACKBONES, False)
         for points in args.points:
@@ -325,14 +332,10 @@ def bench_networks(report: Report, args) -> None:
                             mem = f"{probe['peak_mb']:.0f}" if "peak_mb" in probe else "error"
                 results[b] = (fwd, fb)
                 cells += [fwd.text(), fb.text(), mem]
-            rows.append([str(degree), str(points), str(edges), *cells,
-                         _ratio(results["tp"][0], results["so2"][0]),
-                         _ratio(results["tp"][1], results["so2"][1])])
-    report.table(
-        ["L", "points", "edges", "tp fwd", "tp fwd+bwd", "tp MB", "so2 fwd", "so2 fwd+bwd",
-         "so2 MB", "fwd tp/so2", "fwd+bwd tp/so2"],
-        rows,
-    )
+            report.row([str(degree), str(points), str(edges), *cells,
+                        _ratio(results["tp"][0], results["so2"][0]),
+                        _ratio(results["tp"][1], results["so2"][1])])
+    report.add("")
 
 
 def _policy_graph_sizes(policy: RiEMannPolicy, xyz: np.ndarray, rgb: np.ndarray) -> str:
@@ -504,9 +507,9 @@ def main(argv: list[str] | None = None) -> Path:
     )
     start = time.perf_counter()
     bench_layer(report, args)
-    bench_networks(report, args)
     bench_policy(report, args)
     bench_other_costs(report, args)
+    bench_networks(report, args)
     if not args.quick:
         bench_allocator(report, args)
         bench_compile(report, args)
