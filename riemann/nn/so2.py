@@ -67,12 +67,12 @@ class SO2Convolution(nn.Module):
     ``l_in = 0``.
     """
 
-    def __init__(self, channels: int, l_in: int, lmax: int, gates: int, config: BackboneConfig):
+    def __init__(self, l_in: int, gates: int, config: BackboneConfig):
         super().__init__()
+        C, lmax = config.channels, config.max_degree
         if l_in not in (0, lmax):
             raise ValueError(f"SO2Convolution supports l_in = 0 or {lmax}, got {l_in}")
-        C = channels
-        self.channels, self.l_in, self.lmax, self.gates = C, l_in, lmax, gates
+        self.channels, self.l_in, self.gates = C, l_in, gates
         counts = [l_in + 1] + [l_in - m + 1 for m in range(1, l_in + 1)]  # degrees per order
         self.chunks = [counts[0] * C] + [2 * n * C for n in counts[1:]]
         self.w0 = nn.Parameter(
@@ -98,6 +98,7 @@ class SO2Convolution(nn.Module):
         return F.linear(hidden, last.weight[self.radial_index], last.bias[self.radial_index])
 
     def forward(self, x: torch.Tensor, emb: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``x`` (E, K_in, C) in the edge frame, ``emb`` (E, radial_basis) -> (gates, message)."""
         E, C = x.shape[0], self.channels
         xs = (x.reshape(E, -1) * self.radial_weights(emb)).split(self.chunks, -1)
         y0 = xs[0] @ self.w0.T
@@ -116,7 +117,7 @@ class SO2AttentionLayer(nn.Module):
     def __init__(self, irreps_node: o3.Irreps, config: BackboneConfig):
         super().__init__()
         C, lmax = config.channels, config.max_degree
-        self.heads, self.channels, self.lmax = config.heads, C, lmax
+        self.heads, self.channels = config.heads, C
         irreps_node = o3.Irreps(irreps_node)
         if irreps_node == o3.Irreps([(C, (0, 1))]):
             self.l_in = 0
@@ -130,7 +131,7 @@ class SO2AttentionLayer(nn.Module):
         self.gate = gated_activation(self.hidden)
         self.irreps_pre_gate = self.gate.irreps_in
         self.num_gates = self.irreps_pre_gate.dim - self.hidden.dim
-        self.conv = SO2Convolution(C, self.l_in, lmax, self.num_gates, config)
+        self.conv = SO2Convolution(self.l_in, self.num_gates, config)
         self.query = o3.Linear(irreps_node, self.hidden)
         self.value = o3.Linear(self.irreps_pre_gate, self.irreps_pre_gate)
         self.self_interaction = o3.Linear(irreps_node, self.irreps_pre_gate)
