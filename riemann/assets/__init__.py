@@ -32,9 +32,8 @@ from riemann.assets.mug import (
     mug_keypoints,
     mug_parts,
     mug_surface,
-    rim_grasp_point,
 )
-from riemann.assets.parts import combined_mesh, sample_surface, write_parts_obj
+from riemann.assets.parts import sample_surface, write_parts_obj
 from riemann.assets.plane import NEW_PLANES, TRAIN_PLANES, PlaneParams, plane_parts, plane_surface
 from riemann.assets.receivers import (
     Peg,
@@ -62,7 +61,6 @@ __all__ = [
     "PlaneParams",
     "RackParams",
     "ShelfParams",
-    "combined_mesh",
     "distractor_parts",
     "faucet_base_parts",
     "faucet_handle_parts",
@@ -75,7 +73,6 @@ __all__ = [
     "plane_parts",
     "plane_surface",
     "rack_parts",
-    "rim_grasp_point",
     "sample_surface",
     "shelf_parts",
     "write_parts_obj",

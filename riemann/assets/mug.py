@@ -115,12 +115,6 @@ def mug_surface(p: MugParams, n: int = 2048, seed: int = 0) -> tuple[np.ndarray,
     return sample_surface(mug_parts(p), n, seed)
 
 
-def rim_grasp_point(p: MugParams, depth: float = 0.015) -> np.ndarray:
-    """The rim point opposite the handle, ``depth`` below the rim, mid-wall: (3,)."""
-    z = p.height - depth
-    return np.array([-(p.radius_at(z) - p.wall / 2), 0.0, z])
-
-
 def mug_keypoints(
     parts: list[trimesh.Trimesh], depth: float = 0.015, step: float = 0.002
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -177,11 +177,6 @@ def sample_surface(
     return xyz.astype(np.float32), rgb.astype(np.float32)
 
 
-def combined_mesh(parts: Sequence[trimesh.Trimesh]) -> trimesh.Trimesh:
-    """All parts in one mesh (overlapping, not a boolean union): for drawing and bounds."""
-    return trimesh.util.concatenate(list(parts))
-
-
 def write_parts_obj(parts: Sequence[trimesh.Trimesh], path: str) -> None:
     """Write ``parts`` as one OBJ with one ``o`` object per part.
 

@@ -37,9 +37,16 @@ class RenderDeviceError(RuntimeError):
     """No Vulkan device for SAPIEN's renderer; the message says how to install one."""
 
 
+# One render system held for the life of the process: when the last one is freed SAPIEN
+# drops its Vulkan context, and the next scene pays the ~10 s shader build again.
+_RENDER_KEEPALIVE: list = []
+
+
 def create_scene(timestep: float = TIMESTEP) -> sapien.Scene:
     """A physics + render scene; a :class:`RenderDeviceError` when Vulkan is missing."""
     try:
+        if not _RENDER_KEEPALIVE:
+            _RENDER_KEEPALIVE.append(sapien.render.RenderSystem())
         scene = sapien.Scene()
     except RuntimeError as e:
         if "device" in str(e).lower() or "vulkan" in str(e).lower():

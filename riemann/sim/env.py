@@ -136,8 +136,10 @@ class Env:
     def execute(self, stage: str, pose: np.ndarray, direction: Direction | None = None) -> dict:
         """Execute ``pose`` (and ``direction``) for ``stage`` in physics.
 
-        Returns ``{"success": bool, "reason": str}``. For ``turn``, ``direction`` may be a
-        callable ``(xyz, rgb) -> (3,)``, called with a fresh observation every control step.
+        Returns ``{"success": bool, "reason": str}``. For ``turn``, ``direction`` is a (3,)
+        vector or a callable ``(xyz, rgb) -> (3,)``, called with a fresh observation every
+        control step (1.5 cm of motion); the hand starts where ``grasp`` left it, so the
+        turn's ``pose`` is only checked to be rigid (the expert gives the current one).
         """
         self._check_stage(stage)
         pose = np.asarray(pose, dtype=np.float64)

@@ -122,7 +122,7 @@ def save_cloud_figure(
     plt.close(fig)
 
 
-def _write_atomic(path: Path, text: str) -> None:
+def write_atomic(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     with os.fdopen(fd, "w") as f:
@@ -287,8 +287,8 @@ def main(argv: list[str] | None = None) -> None:
         "execute_max_s": float(np.max(exe_t)),
         "make_median_s": float(np.median(make_t)),
     }
-    _write_atomic(args.out / "oracle.json", json.dumps(report, indent=1))
-    _write_atomic(args.out / "oracle.md", markdown(report))
+    write_atomic(args.out / "oracle.json", json.dumps(report, indent=1))
+    write_atomic(args.out / "oracle.md", markdown(report))
     print(markdown(report))
 
 

@@ -18,6 +18,7 @@ hand's (column 2 approach, column 1 finger closing), as in :mod:`riemann.geometr
 from __future__ import annotations
 
 import numpy as np
+import open3d as o3d
 import sapien
 
 from riemann.sim.builder import robot_asset_dir, to_matrix, to_sapien
@@ -27,6 +28,60 @@ FINGER_OPEN = 0.04
 FINGER_CLOSED_TARGET = -0.01  # squeeze: the drive pushes past contact
 PARK = np.array([0.0, 0.0, 3.0])  # far above the 2 m crop cube: out of every cloud
 READY_QPOS = np.array([np.pi / 2, -0.6, 0.0, -2.3, 0.0, 1.75, 0.785, 0.04, 0.04])
+
+
+VISUAL_FRACTION = 0.1
+_SIMPLIFIED: dict[tuple[str, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _decimated(shape: sapien.render.RenderShapeTriangleMesh, index: int, part):
+    """Vertices, triangles and normals of one mesh part at ``VISUAL_FRACTION`` of its
+    triangles (computed once per process)."""
+    key = (shape.filename, index)
+    if key not in _SIMPLIFIED:
+        mesh = o3d.geometry.TriangleMesh(
+            o3d.utility.Vector3dVector(np.asarray(part.vertices, dtype=np.float64)),
+            o3d.utility.Vector3iVector(np.asarray(part.triangles)),
+        )
+        mesh = mesh.remove_duplicated_vertices().remove_degenerate_triangles()
+        target = max(200, int(len(part.triangles) * VISUAL_FRACTION))
+        mesh = mesh.simplify_quadric_decimation(target)
+        mesh.compute_vertex_normals()
+        _SIMPLIFIED[key] = (
+            np.asarray(mesh.vertices, dtype=np.float32),
+            np.asarray(mesh.triangles, dtype=np.uint32),
+            np.asarray(mesh.vertex_normals, dtype=np.float32),
+        )
+    return _SIMPLIFIED[key]
+
+
+def simplify_visuals(art: sapien.physx.PhysxArticulation) -> None:
+    """Replace the links' visual meshes by decimated copies in their base colours.
+
+    The Panda's visual meshes hold 135k triangles; rasterised six times on a CPU they cost
+    most of an observation (0.5 s of 0.6 s here). A tenth of the triangles looks the same
+    at the cloud's 1 cm spacing and renders in a fraction of the time. Collision shapes
+    and renderer ids are untouched.
+    """
+    for link in art.get_links():
+        entity = link.entity
+        old = entity.find_component_by_type(sapien.render.RenderBodyComponent)
+        if old is None:
+            continue
+        new = sapien.render.RenderBodyComponent()
+        for shape in old.render_shapes:
+            for i, part in enumerate(shape.parts):
+                v, f, n = _decimated(shape, i, part)
+                color = list(part.material.base_color)
+                mat = sapien.render.RenderMaterial(base_color=color, roughness=0.6)
+                simple = sapien.render.RenderShapeTriangleMesh(
+                    v, f, n, np.zeros((len(v), 2), np.float32), mat
+                )
+                simple.local_pose = shape.local_pose
+                simple.scale = shape.scale
+                new.attach(simple)
+        entity.remove_component(old)
+        entity.add_component(new)
 
 
 def load_panda_arm(scene: sapien.Scene) -> sapien.physx.PhysxArticulation:
@@ -43,6 +98,7 @@ def load_panda_arm(scene: sapien.Scene) -> sapien.physx.PhysxArticulation:
         joint.set_drive_properties(stiffness=1e4, damping=1e3)
         joint.set_drive_target(q)
     arm.set_qpos(READY_QPOS)
+    simplify_visuals(arm)
     return arm
 
 
@@ -55,6 +111,7 @@ class FloatingGripper:
         self.scene = scene
         self.art = loader.load(str(robot_asset_dir() / "panda_v2_gripper.urdf"))
         self.art.set_name("gripper")
+        simplify_visuals(self.art)
         joints = self.art.get_active_joints()
         self.root_joints, self.fingers = joints[:6], joints[6:]
         for link in self.art.get_links():
@@ -70,7 +127,6 @@ class FloatingGripper:
             j.set_drive_properties(stiffness=1000.0, damping=60.0, force_limit=60.0)
         self.tcp_link = next(li for li in self.art.get_links() if li.name == "panda_hand_tcp")
         self.finger_links = [li for li in self.art.get_links() if "finger" in li.name]
-        self.hand_links = [li for li in self.art.get_links() if li.name.startswith("panda_")]
         self._rotation = np.eye(3)
         self._target = np.zeros(3)
         self._finger = FINGER_OPEN
@@ -133,10 +189,6 @@ class FloatingGripper:
         self._finger = target
         self._apply_targets()
         self.step(steps)
-
-    def finger_width(self) -> float:
-        """Current opening of each finger (m)."""
-        return float(np.mean([self.art.get_qpos()[6], self.art.get_qpos()[7]]))
 
     def step(self, n: int) -> None:
         """Advance the simulation ``n`` steps with the current drive targets."""

@@ -3,6 +3,10 @@
 Success: pick, the mug rose at least 10 cm with the hand that lifted it by 15 cm; place,
 2 s after release the mug's handle hole is threaded on the top peg, the mug touches the
 rack and its lowest point is more than 5 cm above the table (off the rack's base).
+
+The rim grasp and the handle hole are measured on the mug's geometry
+(:func:`riemann.assets.mug.mug_keypoints`), so a user's mug mesh in the canonical mug
+frame gets targets that fit it.
 """
 
 from __future__ import annotations

@@ -3,6 +3,11 @@
 Success: pick, as for the mug; place, 2 s after release the plane rests on the shelf,
 level within 20 degrees, inside the supports' span, with its lowest point above the
 bottom board (which it must not touch).
+
+A user's plane mesh (``make(..., user_mesh=...)``) replaces the geometry only: the grasp
+and the goal still come from the drawn instance's parameters (the grasp just ahead of the
+wings, the goal on the supports), so the mesh must follow the plane frame of
+:mod:`riemann.assets.plane` with similar proportions.
 """
 
 from __future__ import annotations
