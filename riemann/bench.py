@@ -218,8 +218,8 @@ def _layer_step(backbone: str, points: int, degree: int, channels: int = 8):
         layer = SO2AttentionLayer(hidden, config)
         extra = edge_rotation(graph.vec, degree)
 
-    def step(module=layer):
-        module(h, graph, extra, emb, envelope).square().sum().backward()
+    def step():
+        layer(h, graph, extra, emb, envelope).square().sum().backward()
 
     return step, layer, graph.src.numel()
 
@@ -425,14 +425,26 @@ def bench_other_costs(report: Report, args) -> None:
 
 
 def bench_compile(report: Report, args) -> None:
-    report.add(f"## torch.compile of the so2 layer (L={args.layer_degree}, "
-               f"{args.layer_points} points, fwd+bwd, ms)", "")
+    report.add(f"## torch.compile of the so2 layer's per-edge part (`attend`, "
+               f"L={args.layer_degree}, {args.layer_points} points, fwd+bwd, ms)", "")
     step, layer, _ = _layer_step("so2", args.layer_points, args.layer_degree)
-    compiled = torch.compile(layer, dynamic=True)
+    eager = layer.attend
     start = time.perf_counter()
-    step(compiled)
+    try:
+        layer.attend = torch.compile(eager, dynamic=True)
+        step()
+    except Exception as e:  # noqa: BLE001 - report why, keep the other tables
+        report.add(f"torch.compile failed: {type(e).__name__}: {str(e).splitlines()[0]}", "")
+        return
     compile_s = time.perf_counter() - start
-    t = _interleaved({"eager": step, "compiled": lambda: step(compiled)}, args.repeats)
+    compiled = layer.attend
+
+    def run(fn):
+        layer.attend = fn
+        step()
+
+    t = _interleaved({"eager": lambda: run(eager), "compiled": lambda: run(compiled)},
+                     args.repeats)
     report.table(["eager", "compiled", "first compiled call (s)"],
                  [[t["eager"].text(), t["compiled"].text(), f"{compile_s:.1f}"]])
 
@@ -463,6 +475,16 @@ def bench_allocator(report: Report, args) -> None:
     report.table(["default", "keep_freed_memory"], [cells])
 
 
+SECTIONS = {
+    "layer": bench_layer,
+    "policy": bench_policy,
+    "other": bench_other_costs,
+    "networks": bench_networks,
+    "allocator": bench_allocator,
+    "compile": bench_compile,
+}
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m riemann.bench", description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="small subset, under a minute")
@@ -471,6 +493,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1))
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--budget", type=float, default=60.0, help="seconds per measurement")
+    p.add_argument("--sections", default=None,
+                   help=f"comma-separated subset of {','.join(SECTIONS)} (default: all; "
+                   "--quick leaves out allocator and compile)")
     args = p.parse_args(argv)
     full = not args.quick
     args.degrees = [2, 3, 4] if full else [2]
@@ -486,6 +511,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args.memory = full
     if args.quick:
         args.repeats, args.budget = min(args.repeats, 2), min(args.budget, 10.0)
+    default = list(SECTIONS) if full else ["layer", "policy", "other", "networks"]
+    args.sections = args.sections.split(",") if args.sections else default
+    unknown = sorted(set(args.sections) - set(SECTIONS))
+    if unknown:
+        p.error(f"unknown sections {unknown}; expected some of {list(SECTIONS)}")
     return args
 
 
@@ -506,19 +536,15 @@ def main(argv: list[str] | None = None) -> Path:
         "",
     )
     start = time.perf_counter()
-    bench_layer(report, args)
-    bench_policy(report, args)
-    bench_other_costs(report, args)
-    bench_networks(report, args)
-    if not args.quick:
-        bench_allocator(report, args)
-        bench_compile(report, args)
-    load = os.getloadavg()
-    report.add(f"Total {time.perf_counter() - start:.0f} s; load average at end "
-               f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f}.")
     name = args.machine or machine_name() + ("-quick" if args.quick else "")
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / f"{name}.md"
+    for section in args.sections:
+        SECTIONS[section](report, args)
+        path.write_text("\n".join(report.lines) + "\n")  # keep what is done so far
+    load = os.getloadavg()
+    report.add(f"Total {time.perf_counter() - start:.0f} s; load average at end "
+               f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f}.")
     path.write_text("\n".join(report.lines) + "\n")
     print(f"wrote {path}")
     return path

@@ -143,27 +143,41 @@ class SO2AttentionLayer(nn.Module):
             "from_coefficients", torch.argsort(coefficient_index(C, lmax)), persistent=False
         )
 
+    def attend(
+        self, x: torch.Tensor, q: torch.Tensor, graph: Graph, rotation: torch.Tensor,
+        emb: torch.Tensor, envelope: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The per-edge work: messages, attention and the neighbour sum.
+
+        ``x`` (N, K_in, C) node features, ``q`` (N, K, H, C/H) queries, both channels
+        last; ``rotation`` (E, K, K). Returns the attention-weighted sums of the messages
+        (N, K * C) and of the gate scalars (N, G). Tensors only, so ``torch.compile`` can
+        take it alone (e3nn's irreps objects break dynamo's guards).
+        """
+        N, C, H = graph.num_nodes, self.channels, self.heads
+        x = x[graph.src]
+        if self.l_in:
+            x = torch.bmm(rotation, x)  # edge frame, order-major
+        gates, y = self.conv(x, emb)
+        # Back to the global frame: R^T y (only the m = 0 rows exist for scalar inputs).
+        msg = torch.bmm(rotation[:, : y.shape[1]].transpose(1, 2), y)
+        msg = msg.view(-1, q.shape[1], H, C // H)
+        logits = (q[graph.dst] * msg).sum((1, 3))
+        alpha = neighbour_softmax(logits * self.logit_scale, envelope, graph.dst, N)
+        weighted = (msg * alpha[:, None, :, None]).flatten(1)
+        gates = (gates.view(-1, H, self.num_gates // H) * alpha[:, :, None]).flatten(1)
+        total = weighted.new_zeros(N, weighted.shape[1]).index_add_(0, graph.dst, weighted)
+        return total, gates.new_zeros(N, self.num_gates).index_add_(0, graph.dst, gates)
+
     def forward(
         self, h: torch.Tensor, graph: Graph, rotation: torch.Tensor, emb: torch.Tensor,
         envelope: torch.Tensor,
     ) -> torch.Tensor:
         """``h`` (N, irreps_node.dim) -> (N, hidden.dim); ``rotation`` (E, K, K) per edge."""
         N, C, H = graph.num_nodes, self.channels, self.heads
-        if self.l_in:
-            x = h.index_select(1, self.to_coefficients).view(N, -1, C)[graph.src]
-            x = torch.bmm(rotation, x)  # edge frame, order-major
-        else:
-            x = h[graph.src][:, None, :]
-        gates, y = self.conv(x, emb)
-        # Back to the global frame: R^T y (only the m = 0 rows exist for scalar inputs).
-        msg = torch.bmm(rotation[:, : y.shape[1]].transpose(1, 2), y)  # (E, K, C)
+        x = h.index_select(1, self.to_coefficients[: h.shape[1]]).view(N, -1, C)
         q = self.query(h).index_select(1, self.to_coefficients).view(N, -1, H, C // H)
-        logits = (q[graph.dst] * msg.view(-1, msg.shape[1], H, C // H)).sum((1, 3))
-        alpha = neighbour_softmax(logits * self.logit_scale, envelope, graph.dst, N)
-        weighted = (msg.view(-1, msg.shape[1], H, C // H) * alpha[:, None, :, None]).flatten(1)
-        gates = (gates.view(-1, H, self.num_gates // H) * alpha[:, :, None]).flatten(1)
-        total = weighted.new_zeros(N, weighted.shape[1]).index_add_(0, graph.dst, weighted)
-        total_gates = gates.new_zeros(N, self.num_gates).index_add_(0, graph.dst, gates)
+        total, total_gates = self.attend(x, q, graph, rotation, emb, envelope)
         coeffs = total.index_select(1, self.from_coefficients)  # e3nn layout of hidden
         summed = torch.cat([coeffs[:, :C], total_gates, coeffs[:, C:]], -1)  # pre-gate layout
         out = self.gate(self.norm(self.value(summed) + self.self_interaction(h)))
