@@ -239,7 +239,8 @@ def _training_step(backbone: str, batch: int, points: int):
 
     def step():
         policy.zero_grad(set_to_none=True)
-        out = policy(xyz, rgb, roi_center=target[:, :3, 3])
+        centre = target[:, :3, 3]  # teacher forcing, as in training
+        out = policy(xyz, rgb, roi_center=centre, pool_center=centre)
         policy_loss(out, target)["total"].backward()
 
     return step
