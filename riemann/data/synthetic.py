@@ -50,7 +50,7 @@ def object_pose(rng: np.random.Generator, rotation: str, mug_points: np.ndarray)
         raise ValueError(f"rotation must be one of {sorted(SETTINGS)}, got {rotation!r}")
     T = np.eye(4)
     T[:3, :3] = R
-    T[:2, 3] = rng.uniform(-0.08, 0.08, size=2)
+    T[:2, 3] = rng.uniform(-0.04, 0.04, size=2)
     T[2, 3] = -(mug_points @ R.T)[:, 2].min()  # lowest point touches the table
     return T
 
@@ -60,7 +60,7 @@ def synthetic_demo(
     rotation: str = "z90",
     mug: MugParams = TRAIN_MUGS["blue"],
     num_points: int = 1024,
-    table_half_size: float = 0.2,
+    table_half_size: float = 0.12,
 ) -> Demo:
     """One scene: ``num_points`` farthest-point samples of the mug and the table top."""
     rng = np.random.default_rng(seed)
