@@ -19,7 +19,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from riemann.data.demo import Demo, demo_dir, demo_filename, write_demo
-from riemann.sim import SETTINGS, TASKS, make
+from riemann.sim import SETTINGS, TASKS, RenderDeviceError, make
 
 
 def generate(
@@ -73,16 +73,21 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be at least 1, got {args.episodes}")
-    written, failures = generate(
-        args.task,
-        args.setting,
-        args.episodes,
-        args.seed,
-        args.out,
-        args.points,
-        args.mesh,
-        args.instance,
-    )
+    try:
+        written, failures = generate(
+            args.task,
+            args.setting,
+            args.episodes,
+            args.seed,
+            args.out,
+            args.points,
+            args.mesh,
+            args.instance,
+        )
+    except (RenderDeviceError, FileNotFoundError, ValueError) as e:
+        # A missing driver or robot asset, a bad mesh file or instance: say so, no traceback.
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print(f"wrote {written} demonstration files under {args.out / args.task}")
     for f in failures:
         print(f"expert failed in physics: {f}", file=sys.stderr)

@@ -31,3 +31,19 @@ def test_cli_writes_readable_demos_for_every_stage(tmp_path, capsys):
     assert "receiver_pose" in place.meta and "instance_params" in place.meta
     assert not np.array_equal(pick.xyz, place.xyz)  # the place scene shows the mug in hand
     assert "wrote 2 demonstration files" in capsys.readouterr().out
+
+
+def test_cli_reports_a_bad_mesh_file_without_a_traceback(tmp_path, capsys):
+    code = main(
+        [
+            "--task",
+            "mug_on_rack",
+            "--episodes",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--mesh",
+            str(tmp_path / "missing.obj"),
+        ]
+    )
+    assert code == 2 and "no such mesh file" in capsys.readouterr().err
