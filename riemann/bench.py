@@ -26,10 +26,10 @@ import json
 import math
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -156,24 +156,45 @@ def _probe_memory(spec: dict) -> dict:
         capture_output=True, text=True, check=False,
     )
     if proc.returncode:
-        return {"error": proc.stderr.strip().splitlines()[-1] if proc.stderr else "failed"}
+        lines = proc.stderr.strip().splitlines()
+        return {"error": lines[-1] if lines else f"exit code {proc.returncode}"}
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def _resident_mb() -> float:
+    """Current resident set of this process (MB), from /proc."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
 def _memory_child(spec_json: str) -> None:
-    """Child side of :func:`_probe_memory`: build, note the RSS peak, run, print the rise."""
+    """Child side of :func:`_probe_memory`: build, then sample the RSS while the step runs.
+
+    The rise above the resident set just before the step is the step's peak working
+    memory (``ru_maxrss`` would be dominated by imports and set-up).
+    """
     spec = json.loads(spec_json)
     torch.set_num_threads(spec["threads"])
     if spec["kind"] == "network":
         step, _ = _network_step(spec["backbone"], spec["degree"], spec["points"], spec["layers"])
     else:
         step = _training_step(spec["backbone"], spec["batch"], spec["points"])
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    before, peak, done = _resident_mb(), [0.0], threading.Event()
+
+    def sample() -> None:
+        while not done.is_set():
+            peak[0] = max(peak[0], _resident_mb())
+            done.wait(0.002)
+
+    sampler = threading.Thread(target=sample)
+    sampler.start()
     start = time.perf_counter()
     step()
     seconds = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    print(json.dumps({"peak_mb": (after - before) / 1024, "seconds": seconds}))
+    done.set()
+    sampler.join()
+    peak[0] = max(peak[0], _resident_mb())
+    print(json.dumps({"peak_mb": peak[0] - before, "seconds": seconds}))
 
 
 # ---------------------------------------------------------------------------- workloads
@@ -311,7 +332,7 @@ def bench_networks(report: Report, args) -> None:
     report.header(["L", "points", "edges", "tp fwd", "tp fwd+bwd", "tp MB", "so2 fwd",
                    "so2 fwd+bwd", "so2 MB", "fwd tp/so2", "fwd+bwd tp/so2"])
     for degree in args.degrees:
-        too_slow = dict.fromkeys(BACKBONES, False)
+        too_slow = {b: b not in args.backbones for b in BACKBONES}
         for points in args.points:
             cells, results = [], {}
             for b in BACKBONES:
@@ -388,11 +409,11 @@ def bench_policy(report: Report, args) -> None:
     if args.memory:
         probe = _probe_memory({"kind": "training", "backbone": "so2", "batch": args.train_batch,
                                "points": args.scene_points, "threads": args.threads})
+        result = (f"peak RSS rise {probe['peak_mb']:.0f} MB, {probe['seconds']:.1f} s for "
+                  "forward+backward" if "peak_mb" in probe else f"failed: {probe['error']}")
         report.add(f"Paper-preset training step, so2, batch {args.train_batch} "
-                   f"({args.scene_points}-point scenes): peak RSS rise "
-                   f"{probe.get('peak_mb', math.nan):.0f} MB, "
-                   f"{probe.get('seconds', math.nan):.1f} s for forward+backward "
-                   "(the tp backbone is not run here: hours per step on this CPU).", "")
+                   f"({args.scene_points}-point scenes): {result} (the tp backbone is not run "
+                   "here: its forward alone takes minutes per scene on this CPU).", "")
 
 
 def bench_other_costs(report: Report, args) -> None:
@@ -494,6 +515,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1))
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--budget", type=float, default=60.0, help="seconds per measurement")
+    p.add_argument("--backbones", default=",".join(BACKBONES),
+                   help="comma-separated backbones for the network table")
     p.add_argument("--sections", default=None,
                    help=f"comma-separated subset of {','.join(SECTIONS)} (default: all; "
                    "--quick leaves out allocator and compile)")
@@ -514,6 +537,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         args.repeats, args.budget = min(args.repeats, 2), min(args.budget, 10.0)
     default = list(SECTIONS) if full else ["layer", "policy", "other", "networks"]
     args.sections = args.sections.split(",") if args.sections else default
+    args.backbones = args.backbones.split(",")
     unknown = sorted(set(args.sections) - set(SECTIONS))
     if unknown:
         p.error(f"unknown sections {unknown}; expected some of {list(SECTIONS)}")
