@@ -48,7 +48,7 @@ from riemann.data.synthetic import synthetic_demo
 from riemann.model import RiEMannPolicy, policy_loss
 from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_graph
 from riemann.nn.layers import RadialEmbedding
-from riemann.nn.so2 import SO2AttentionLayer
+from riemann.nn.so2 import SO2AttentionLayer, set_recompute
 from riemann.nn.tp import AttentionLayer
 from riemann.nn.wigner import edge_rotation
 
@@ -246,9 +246,13 @@ def _layer_step(backbone: str, points: int, degree: int, channels: int = 8):
 
 
 def _training_step(backbone: str, batch: int, points: int):
-    """One paper-preset training step (ROI at the target, loss, backward) on ``batch`` scenes."""
+    """One paper-preset training step (ROI at the target, loss, backward) on ``batch`` scenes.
+
+    so2 layers recompute their per-edge work in the backward pass (memory).
+    """
     torch.manual_seed(0)
     policy = RiEMannPolicy.from_yaml(PRESETS["paper"], {"backbone": backbone}).train()
+    set_recompute(policy)
     clouds, poses = [], []
     for seed in range(batch):
         xyz, rgb, pose = scene(points, seed=seed, spacing=None)
@@ -406,14 +410,21 @@ def bench_policy(report: Report, args) -> None:
             rows.append([preset, b, sizes, predict.text(), fast.text(), nets.text()])
     report.table(["preset", "backbone", "nodes / edges", "predict", "predict, open3d FPS",
                   "networks only"], rows)
-    if args.memory:
-        probe = _probe_memory({"kind": "training", "backbone": "so2", "batch": args.train_batch,
-                               "points": args.scene_points, "threads": args.threads})
-        result = (f"peak RSS rise {probe['peak_mb']:.0f} MB, {probe['seconds']:.1f} s for "
-                  "forward+backward" if "peak_mb" in probe else f"failed: {probe['error']}")
-        report.add(f"Paper-preset training step, so2, batch {args.train_batch} "
-                   f"({args.scene_points}-point scenes): {result} (the tp backbone is not run "
-                   "here: its forward alone takes minutes per scene on this CPU).", "")
+
+
+def bench_training(report: Report, args) -> None:
+    """Peak memory of one paper-preset training step (so2, per-edge recomputation on)."""
+    probe = _probe_memory({"kind": "training", "backbone": "so2", "batch": args.train_batch,
+                           "points": args.scene_points, "threads": args.threads})
+    result = (f"peak RSS rise {probe['peak_mb']:.0f} MB, {probe['seconds']:.1f} s for "
+              "forward+backward" if "peak_mb" in probe else f"failed: {probe['error']}")
+    report.add("## Training memory", "",
+               f"Paper preset, so2 with `set_recompute`, batch {args.train_batch} of raw "
+               f"{args.scene_points}-point scenes (ROI and pooling at the target): {result}. "
+               "Without recomputation the per-edge intermediates of all 12 layers are kept "
+               "(about 7 kB per edge and layer at degree 4, see the network table), which "
+               "does not fit this machine at batch 4. The tp backbone is not run: its "
+               "forward alone takes minutes per scene here.", "")
 
 
 def bench_other_costs(report: Report, args) -> None:
@@ -500,6 +511,7 @@ def bench_allocator(report: Report, args) -> None:
 SECTIONS = {
     "layer": bench_layer,
     "policy": bench_policy,
+    "training": bench_training,
     "other": bench_other_costs,
     "networks": bench_networks,
     "allocator": bench_allocator,
@@ -536,6 +548,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if args.quick:
         args.repeats, args.budget = min(args.repeats, 2), min(args.budget, 10.0)
     default = list(SECTIONS) if full else ["layer", "policy", "other", "networks"]
+    if not args.memory and "training" in (args.sections or ""):
+        p.error("the training section measures memory: not with --quick")
     args.sections = args.sections.split(",") if args.sections else default
     args.backbones = args.backbones.split(",")
     unknown = sorted(set(args.sections) - set(SECTIONS))

@@ -8,7 +8,7 @@ from e3nn import o3
 
 from riemann.model import RiEMannPolicy
 from riemann.nn import BackboneConfig, build_backbone
-from riemann.nn.so2 import SO2AttentionLayer, coefficient_index
+from riemann.nn.so2 import SO2AttentionLayer, coefficient_index, set_recompute
 from riemann.nn.wigner import (
     edge_frame_wigner,
     edge_rotation,
@@ -148,6 +148,19 @@ def test_so2_backbone_handles_batches_and_backward():
     out.square().sum().backward()
     assert torch.isfinite(feats.grad).all()
     assert all(torch.isfinite(p.grad).all() for p in net.parameters() if p.grad is not None)
+
+
+def test_recompute_gives_the_same_gradients():
+    config = BackboneConfig(layers=2, max_degree=2, channels=4, radius=0.4, max_neighbors=8)
+    net = build_backbone("so2", "4x0e", "1x0e + 1x1e", config).double()
+    pos, feats = torch.rand(30, 3), torch.randn(30, 4)
+    grads = []
+    for enabled in (False, True):
+        set_recompute(net, enabled)
+        net.zero_grad()
+        net(pos, feats).square().sum().backward()
+        grads.append([p.grad.clone() for p in net.parameters() if p.grad is not None])
+    assert all(torch.allclose(a, b, atol=1e-12) for a, b in zip(*grads, strict=True))
 
 
 def test_so2_layer_rejects_other_irreps():

@@ -28,6 +28,7 @@ import torch
 from e3nn import o3
 from torch import nn
 from torch.nn import functional as F
+from torch.utils.checkpoint import checkpoint
 
 from riemann.nn.backbone import (
     BackboneConfig,
@@ -112,7 +113,15 @@ class SO2Convolution(nn.Module):
 
 
 class SO2AttentionLayer(nn.Module):
-    """One equivariant graph-attention layer, ``irreps_node -> hidden``, via SO(2) maps."""
+    """One equivariant graph-attention layer, ``irreps_node -> hidden``, via SO(2) maps.
+
+    With ``recompute`` set (see :func:`set_recompute`), training keeps none of the
+    per-edge intermediates of :meth:`attend` and recomputes them in the backward pass:
+    about a third more time, and per-edge memory of one layer instead of all of them
+    (30 kB per edge and layer at degree 4, 8 channels, measured by ``riemann.bench``).
+    """
+
+    recompute: bool = False
 
     def __init__(self, irreps_node: o3.Irreps, config: BackboneConfig):
         super().__init__()
@@ -177,7 +186,12 @@ class SO2AttentionLayer(nn.Module):
         N, C, H = graph.num_nodes, self.channels, self.heads
         x = h.index_select(1, self.to_coefficients[: h.shape[1]]).view(N, -1, C)
         q = self.query(h).index_select(1, self.to_coefficients).view(N, -1, H, C // H)
-        total, total_gates = self.attend(x, q, graph, rotation, emb, envelope)
+        if self.recompute and torch.is_grad_enabled():
+            total, total_gates = checkpoint(
+                self.attend, x, q, graph, rotation, emb, envelope, use_reentrant=False
+            )
+        else:
+            total, total_gates = self.attend(x, q, graph, rotation, emb, envelope)
         coeffs = total.index_select(1, self.from_coefficients)  # e3nn layout of hidden
         summed = torch.cat([coeffs[:, :C], total_gates, coeffs[:, C:]], -1)  # pre-gate layout
         out = self.gate(self.norm(self.value(summed) + self.self_interaction(h)))
@@ -208,3 +222,10 @@ class SO2Backbone(EquivariantBackbone):
         for layer in self.layers:
             h = layer(h, graph, rotation, emb, envelope)
         return self.readout(h)
+
+
+def set_recompute(module: nn.Module, enabled: bool = True) -> None:
+    """Trade time for memory in every SO(2) layer of ``module`` (see SO2AttentionLayer)."""
+    for layer in module.modules():
+        if isinstance(layer, SO2AttentionLayer):
+            layer.recompute = enabled
