@@ -32,7 +32,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -41,9 +40,9 @@ import numpy as np
 import torch
 from e3nn import o3
 
-from riemann.data import pointcloud, sampling
+from riemann.data import sampling
 from riemann.data.batch import as_point_batch
-from riemann.data.pointcloud import crop_to_cube, farthest_point_sample, voxel_downsample
+from riemann.data.pointcloud import crop_to_cube, farthest_point_indices, voxel_downsample
 from riemann.data.synthetic import synthetic_demo
 from riemann.model import RiEMannPolicy, policy_loss
 from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_graph
@@ -376,17 +375,6 @@ def _policy_graph_sizes(policy: RiEMannPolicy, xyz: np.ndarray, rgb: np.ndarray)
     return f"{len(x)} / {phi.src.numel()} (phi), {out.roi.xyz.shape[0]} / {psi.src.numel()} (psi)"
 
 
-@contextmanager
-def fast_fps():
-    """Let :func:`riemann.data.pointcloud.preprocess_cloud` use :mod:`riemann.data.sampling`."""
-    original = pointcloud.farthest_point_sample
-    pointcloud.farthest_point_sample = sampling.farthest_point_sample
-    try:
-        yield
-    finally:
-        pointcloud.farthest_point_sample = original
-
-
 def bench_policy(report: Report, args) -> None:
     report.add(f"## Whole policy on a raw {args.scene_points}-point scene (ms): `predict` "
                "(pre-processing included), and the networks alone on the pre-processed cloud",
@@ -402,14 +390,11 @@ def bench_policy(report: Report, args) -> None:
             # The tp paper preset takes minutes per call here: one run.
             budget = args.budget if not (b == "tp" and preset == "paper") else 0.0
             predict = measure(lambda p=policy: p.predict(xyz, rgb), args.repeats, budget)
-            with fast_fps():
-                fast = measure(lambda p=policy: p.predict(xyz, rgb), args.repeats, budget)
             cloud = [torch.as_tensor(a, dtype=torch.float32) for a in policy.preprocess(xyz, rgb)]
             with torch.no_grad():
                 nets = measure(lambda p=policy, c=cloud: p([c[0]], [c[1]]), args.repeats, budget)
-            rows.append([preset, b, sizes, predict.text(), fast.text(), nets.text()])
-    report.table(["preset", "backbone", "nodes / edges", "predict", "predict, open3d FPS",
-                  "networks only"], rows)
+            rows.append([preset, b, sizes, predict.text(), nets.text()])
+    report.table(["preset", "backbone", "nodes / edges", "predict", "networks only"], rows)
 
 
 def bench_training(report: Report, args) -> None:
@@ -442,7 +427,7 @@ def bench_other_costs(report: Report, args) -> None:
     for n, k in args.fps:
         big = np.random.default_rng(0).uniform(-0.3, 0.3, size=(n, 3)).astype(np.float32)
         row(f"FPS {n} -> {k}, numpy loop (pointcloud.py)",
-            lambda b=big, k=k: farthest_point_sample(b, b, k))
+            lambda b=big, k=k: farthest_point_indices(b, k))
         row(f"FPS {n} -> {k}, open3d (sampling.py)",
             lambda b=big, k=k: sampling.farthest_point_sample(b, b, k))
     vox, vox_rgb = voxel_downsample(raw_xyz, raw_rgb, 0.01)

@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from riemann.assets.mug import TRAIN_MUGS, MugParams, mug_surface
 from riemann.data.demo import Demo, demo_filename, write_demo
-from riemann.data.pointcloud import farthest_point_sample
+from riemann.data.sampling import farthest_point_sample
 
 TASK, STAGE = "synthetic_mug", "grasp_rim"
 SETTINGS = {"z90": "T", "so3": "NP"}

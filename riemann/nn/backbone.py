@@ -18,6 +18,7 @@ from e3nn import o3
 from torch import nn
 
 from riemann.nn.graph import Graph, radius_graph
+from riemann.nn.layers import RadialEmbedding
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,7 @@ class BackboneConfig:
     max_neighbors: int = 16
     radial_basis: int = 8
     radial_hidden: int = 32
+    recompute: bool = False  # so2: recompute per-edge work in backward (memory for time)
 
     def __post_init__(self) -> None:
         for name in ("layers", "channels", "heads", "max_neighbors", "radial_basis"):
@@ -91,6 +93,28 @@ class EquivariantBackbone(nn.Module):
 
     def forward_graph(self, features: torch.Tensor, graph: Graph) -> torch.Tensor:
         raise NotImplementedError
+
+
+class LayerStack(EquivariantBackbone):
+    """Scalar embedding, ``config.layers`` layers of ``layer_type``, linear read-out.
+
+    ``layer_type(irreps_node, config)`` maps ``irreps_node`` to the hidden irreps; the
+    first layer sees the embedded scalars, every later one the hidden irreps.
+    """
+
+    layer_type: type[nn.Module]
+
+    def __init__(self, irreps_in: o3.Irreps, irreps_out: o3.Irreps, config: BackboneConfig):
+        super().__init__(irreps_in, irreps_out, config)
+        hidden = hidden_irreps(config.channels, config.max_degree)
+        self.embed = o3.Linear(self.irreps_in, o3.Irreps([(config.channels, (0, 1))]))
+        self.radial_embedding = RadialEmbedding(config.radius, config.radial_basis)
+        irreps, layers = self.embed.irreps_out, []
+        for _ in range(config.layers):
+            layers.append(self.layer_type(irreps, config))
+            irreps = hidden
+        self.layers = nn.ModuleList(layers)
+        self.readout = o3.Linear(hidden, self.irreps_out)
 
 
 BACKBONES: dict[str, type[EquivariantBackbone]] = {}

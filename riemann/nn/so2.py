@@ -32,14 +32,13 @@ from torch.utils.checkpoint import checkpoint
 
 from riemann.nn.backbone import (
     BackboneConfig,
-    EquivariantBackbone,
+    LayerStack,
     hidden_irreps,
     register_backbone,
 )
 from riemann.nn.graph import Graph
 from riemann.nn.layers import (
     EquivariantRMSNorm,
-    RadialEmbedding,
     gated_activation,
     neighbour_softmax,
     radial_mlp,
@@ -115,16 +114,15 @@ class SO2Convolution(nn.Module):
 class SO2AttentionLayer(nn.Module):
     """One equivariant graph-attention layer, ``irreps_node -> hidden``, via SO(2) maps.
 
-    With ``recompute`` set (see :func:`set_recompute`), training keeps none of the
+    With ``recompute`` set (the config's, or :func:`set_recompute`), training keeps none of the
     per-edge intermediates of :meth:`attend` and recomputes them in the backward pass:
     about a third more time, and per-edge memory of one layer instead of all of them
     (30 kB per edge and layer at degree 4, 8 channels, measured by ``riemann.bench``).
     """
 
-    recompute: bool = False
-
     def __init__(self, irreps_node: o3.Irreps, config: BackboneConfig):
         super().__init__()
+        self.recompute = config.recompute
         C, lmax = config.channels, config.max_degree
         self.heads, self.channels = config.heads, C
         irreps_node = o3.Irreps(irreps_node)
@@ -199,21 +197,10 @@ class SO2AttentionLayer(nn.Module):
 
 
 @register_backbone("so2")
-class SO2Backbone(EquivariantBackbone):
+class SO2Backbone(LayerStack):
     """Stack of :class:`SO2AttentionLayer` with a linear read-out to ``irreps_out``."""
 
-    def __init__(self, irreps_in: o3.Irreps, irreps_out: o3.Irreps, config: BackboneConfig):
-        super().__init__(irreps_in, irreps_out, config)
-        hidden = hidden_irreps(config.channels, config.max_degree)
-        self.embed = o3.Linear(self.irreps_in, o3.Irreps([(config.channels, (0, 1))]))
-        self.radial_embedding = RadialEmbedding(config.radius, config.radial_basis)
-        irreps = self.embed.irreps_out
-        layers = []
-        for _ in range(config.layers):
-            layers.append(SO2AttentionLayer(irreps, config))
-            irreps = hidden
-        self.layers = nn.ModuleList(layers)
-        self.readout = o3.Linear(hidden, self.irreps_out)
+    layer_type = SO2AttentionLayer
 
     def forward_graph(self, features: torch.Tensor, graph: Graph) -> torch.Tensor:
         rotation = edge_rotation(graph.vec, self.config.max_degree)

@@ -15,14 +15,13 @@ from torch import nn
 
 from riemann.nn.backbone import (
     BackboneConfig,
-    EquivariantBackbone,
+    LayerStack,
     hidden_irreps,
     register_backbone,
 )
 from riemann.nn.graph import Graph
 from riemann.nn.layers import (
     EquivariantRMSNorm,
-    RadialEmbedding,
     aggregate_heads,
     gated_activation,
     neighbour_softmax,
@@ -84,21 +83,10 @@ class AttentionLayer(nn.Module):
 
 
 @register_backbone("tp")
-class TensorProductBackbone(EquivariantBackbone):
+class TensorProductBackbone(LayerStack):
     """Stack of :class:`AttentionLayer` with a linear read-out to ``irreps_out``."""
 
-    def __init__(self, irreps_in: o3.Irreps, irreps_out: o3.Irreps, config: BackboneConfig):
-        super().__init__(irreps_in, irreps_out, config)
-        hidden = hidden_irreps(config.channels, config.max_degree)
-        self.embed = o3.Linear(self.irreps_in, o3.Irreps([(config.channels, (0, 1))]))
-        self.radial_embedding = RadialEmbedding(config.radius, config.radial_basis)
-        irreps = self.embed.irreps_out
-        layers = []
-        for _ in range(config.layers):
-            layers.append(AttentionLayer(irreps, config))
-            irreps = hidden
-        self.layers = nn.ModuleList(layers)
-        self.readout = o3.Linear(hidden, self.irreps_out)
+    layer_type = AttentionLayer
 
     def forward_graph(self, features: torch.Tensor, graph: Graph) -> torch.Tensor:
         lmax = self.config.max_degree
