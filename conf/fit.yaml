@@ -22,9 +22,10 @@ trainer:
         filename: "best-{epoch:03d}"
 model:
   model_config: conf/model/cpu.yaml
-  lr_saliency: 1.0e-3
-  lr_translation: 5.0e-4
-  lr_orientation: 5.0e-4
+  # The authors' 1e-3 / 5e-4 learn too slowly for a few-minute run of 10 demos.
+  lr_saliency: 5.0e-3
+  lr_translation: 5.0e-3
+  lr_orientation: 5.0e-3
   lr_step_epochs: 30
   axis_weight: 0.1
   position_warmup_epochs: 1
@@ -36,5 +37,5 @@ data:
   setting: T
   synthetic_episodes: 12
   val_fraction: 0.2
-  batch_size: 2
+  batch_size: 1
   augment: true
