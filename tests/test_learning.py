@@ -3,6 +3,8 @@
 Held-out episodes of the same distribution, and with arbitrary 3D rotations of the mug
 (the generalisation that equivariance buys). Slow: minutes on a 2-core CPU.
 Seeds: training 0..9, validation 10..11, tests 1000..1019 (z90) and 2000..2019 (so3).
+``RIEMANN_LEARNING_EPOCHS`` sets the epochs, ``RIEMANN_LEARNING_OUT`` a folder for the
+summary JSON and figure of each backbone.
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ EPOCHS = int(os.environ.get("RIEMANN_LEARNING_EPOCHS", "60"))
 
 
 @pytest.mark.slow
-def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path):
+@pytest.mark.parametrize("backbone", ["tp", "so2"])
+def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path, backbone):
     root = tmp_path / "data"
     write_synthetic_demos(demo_dir(root, TASK, STAGE, "T"), range(10))
     write_synthetic_demos(demo_dir(root, TASK, STAGE, "val"), range(10, 12))
@@ -44,15 +47,16 @@ def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path):
         f'"filename": "best"}}}}]',
         f"--data.root={root}", "--data.val_setting=val", "--data.synthetic_episodes=0",
         "--data.batch_size=1",
+        f'--model.model_overrides={{"backbone": "{backbone}"}}',
         "--model.lr_saliency=5e-3", "--model.lr_translation=5e-3", "--model.lr_orientation=5e-3",
     ])
     minutes = (time.perf_counter() - start) / 60
     policy = RiEMannPolicy.load(out / "ckpt" / "best.ckpt")
     same, rotated = evaluate_demos(policy, z90), evaluate_demos(policy, so3)
-    summary = {"epochs": EPOCHS, "train_minutes": minutes,
+    summary = {"backbone": backbone, "epochs": EPOCHS, "train_minutes": minutes,
                "z90_mean_geodesic": same["mean_geodesic"],
                "so3_mean_geodesic": rotated["mean_geodesic"]}
-    report = Path(os.environ.get("RIEMANN_LEARNING_OUT", tmp_path / "learning.json"))
+    report = Path(os.environ.get("RIEMANN_LEARNING_OUT", tmp_path)) / f"cpu_{backbone}.json"
     write_json(report, summary)
     figure_of({"held-out z90": same, "held-out so3": rotated}, report.with_suffix(".png"))
     print(json.dumps(summary))
