@@ -112,6 +112,26 @@ class Task:
             )
             self.obstacles.append(Obstacle(place.xy, 0.075, REGIONS[place.region].height + 0.2))
 
+    # -- building ----------------------------------------------------------------------
+    def place_receiver(
+        self, parts: list[trimesh.Trimesh], name: str, clearance: float, height: float
+    ) -> sapien.Entity:
+        """The static receiver (rack, shelf) in the layout's receiver region; the column
+        of ``clearance`` radius and ``height`` above its base is kept free of approaches."""
+        self.receiver_pose = placement_pose(self.layout.receiver, parts, 0.0)
+        actor = build_actor(self.scene, parts, name, self.receiver_pose, "static")
+        self.obstacles.append(
+            Obstacle(self.layout.receiver.xy, clearance, self.receiver_pose[2, 3] + height)
+        )
+        return actor
+
+    def place_target(self, name: str, density: float) -> sapien.Entity:
+        """Drop ``target_parts`` at the layout's target placement: just above its rest
+        pose when upright, from 2 cm when arbitrarily rotated (then physics settles it)."""
+        drop = 0.0015 if self.layout.target.rotation is None else 0.02
+        pose = placement_pose(self.layout.target, self.target_parts, drop)
+        return build_actor(self.scene, self.target_parts, name, pose, density=density)
+
     # -- state -------------------------------------------------------------------------
     @property
     def target_entity(self) -> sapien.Entity:

@@ -15,16 +15,13 @@ import numpy as np
 
 from riemann.assets import RackParams, load_user_parts, mug_parts, peg_frame, rack_parts
 from riemann.assets.mug import mug_keypoints
-from riemann.sim.builder import build_actor
 from riemann.sim.table import REGIONS
 from riemann.sim.tasks.base import (
     PRE_DISTANCE,
     Direction,
-    Obstacle,
     Task,
     frame,
     lowest_point,
-    placement_pose,
     resting_check,
     result,
 )
@@ -43,21 +40,10 @@ class MugOnRack(Task):
             load_user_parts(user_mesh, self.params.color) if user_mesh else mug_parts(self.params)
         )
         self.rack_params = RackParams()
-        self.rack_pose = placement_pose(layout.receiver, rack_parts(self.rack_params), 0.0)
-        self.receiver_pose = self.rack_pose
-        self.rack = build_actor(
-            scene, rack_parts(self.rack_params), "rack", self.rack_pose, "static"
-        )
-        self.obstacles.append(Obstacle(layout.receiver.xy, 0.17, self.rack_pose[2, 3] + 0.7))
+        self.rack = self.place_receiver(rack_parts(self.rack_params), "rack", 0.17, 0.7)
+        self.rack_pose = self.receiver_pose
         self.rim, self.hole = mug_keypoints(self.target_parts)
-        drop = 0.0015 if layout.target.rotation is None else 0.02
-        self.mug = build_actor(
-            scene,
-            self.target_parts,
-            "mug",
-            placement_pose(layout.target, self.target_parts, drop),
-            density=400.0,
-        )
+        self.mug = self.place_target("mug", density=400.0)
 
     @property
     def target_entity(self):

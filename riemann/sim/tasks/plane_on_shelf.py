@@ -15,15 +15,12 @@ from __future__ import annotations
 import numpy as np
 
 from riemann.assets import ShelfParams, load_user_parts, plane_parts, shelf_parts
-from riemann.sim.builder import build_actor
 from riemann.sim.tasks.base import (
     PRE_DISTANCE,
     Direction,
-    Obstacle,
     Task,
     frame,
     lowest_point,
-    placement_pose,
     resting_check,
     result,
 )
@@ -42,20 +39,9 @@ class PlaneOnShelf(Task):
             load_user_parts(user_mesh, self.params.color) if user_mesh else plane_parts(self.params)
         )
         self.shelf_params = ShelfParams()
-        self.shelf_pose = placement_pose(layout.receiver, shelf_parts(self.shelf_params), 0.0)
-        self.receiver_pose = self.shelf_pose
-        self.shelf = build_actor(
-            scene, shelf_parts(self.shelf_params), "shelf", self.shelf_pose, "static"
-        )
-        self.obstacles.append(Obstacle(layout.receiver.xy, 0.25, self.shelf_pose[2, 3] + 0.33))
-        drop = 0.0015 if layout.target.rotation is None else 0.02
-        self.plane = build_actor(
-            scene,
-            self.target_parts,
-            "plane",
-            placement_pose(layout.target, self.target_parts, drop),
-            density=300.0,
-        )
+        self.shelf = self.place_receiver(shelf_parts(self.shelf_params), "shelf", 0.25, 0.33)
+        self.shelf_pose = self.receiver_pose
+        self.plane = self.place_target("plane", density=300.0)
 
     @property
     def target_entity(self):
