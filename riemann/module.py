@@ -26,9 +26,11 @@ def _plain(value: Any) -> Any:
 class RiEMannModule(L.LightningModule):
     """Trains :class:`RiEMannPolicy`; the checkpoint carries the resolved policy config.
 
-    ``roi_reference``: the ROI centre in training, ``"ground_truth"`` (the authors' code;
-    psi2's r2 pooling is then centred on the true translation too) or ``"saliency"``
-    (phi's and psi1's predictions, as at inference). Validation always uses predictions.
+    ``roi_reference``: the ROI centre in training, ``"ground_truth"`` (the authors' code)
+    or ``"saliency"`` (phi's prediction, as at inference). ``pool_reference``: the centre of
+    psi2's r2 pooling in training, ``"prediction"`` (psi1's translation, as at inference,
+    so that psi2 learns correct axes wherever psi1 points) or ``"ground_truth"``.
+    Validation always uses predictions.
     """
 
     def __init__(
@@ -43,6 +45,7 @@ class RiEMannModule(L.LightningModule):
         axis_weight: float = 0.1,
         position_warmup_epochs: int = 1,
         roi_reference: Literal["ground_truth", "saliency"] = "ground_truth",
+        pool_reference: Literal["prediction", "ground_truth"] = "prediction",
     ):
         super().__init__()
         config = PolicyConfig.from_yaml(model_config, model_overrides)
@@ -53,13 +56,23 @@ class RiEMannModule(L.LightningModule):
         # The resolved configuration travels with the weights: load() needs no YAML file.
         checkpoint["policy_config"] = _plain(self.policy.config.to_dict())
 
-    def forward(self, batch: dict[str, Any], use_ground_truth_roi: bool) -> PolicyOutput:
-        centre = batch["pose"][:, :3, 3] if use_ground_truth_roi else None
-        return self.policy(batch["xyz"], batch["rgb"], roi_center=centre, pool_center=centre)
+    def forward(
+        self, batch: dict[str, Any], ground_truth_roi: bool = False, ground_truth_pool: bool = False
+    ) -> PolicyOutput:
+        target = batch["pose"][:, :3, 3]
+        return self.policy(
+            batch["xyz"], batch["rgb"],
+            roi_center=target if ground_truth_roi else None,
+            pool_center=target if ground_truth_pool else None,
+        )
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
         h = self.hparams
-        out = self(batch, use_ground_truth_roi=h.roi_reference == "ground_truth")
+        out = self(
+            batch,
+            ground_truth_roi=h.roi_reference == "ground_truth",
+            ground_truth_pool=h.pool_reference == "ground_truth",
+        )
         terms = policy_loss(
             out, batch["pose"], batch.get("direction"), h.axis_weight,
             position_only=self.current_epoch < h.position_warmup_epochs,
@@ -70,7 +83,7 @@ class RiEMannModule(L.LightningModule):
         return terms["total"]
 
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
-        out = self(batch, use_ground_truth_roi=False)
+        out = self(batch)
         target = batch["pose"].to(out.translation.dtype)
         bs = len(batch["xyz"])
         metrics = {

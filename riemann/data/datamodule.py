@@ -1,9 +1,9 @@
-"""Demonstrations as a Lightning DataModule: split by episode, pre-processed once,
-colour-augmented per sample, batched as lists of clouds of different sizes."""
+"""Demonstrations as a Lightning DataModule: split by episode, cropped and voxelised once,
+re-sampled and colour-augmented per sample, batched as lists of clouds of different sizes."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,14 +28,23 @@ class Sample:
 
 
 class DemoDataset(Dataset):
-    """Pre-processed demonstrations in memory; colour augmentation when ``augment``."""
+    """Pre-processed demonstrations in memory, augmented when ``augment`` is given.
+
+    Crop and voxel grid run once. The point budget runs per sample: from point 0, as at
+    inference, without augmentation; from a random point with it, so that a stored cloud
+    denser than the budget gives a new sample of the same surfaces at every step. An
+    equivariant network cannot overfit the pose of 10 demos, but it can overfit their
+    sampling: this is the augmentation that matters for geometry, colour the other.
+    """
 
     def __init__(
         self, demos: list[Demo], preprocess: PreprocessConfig, augment: ColorAugmentation | None
     ):
+        once = replace(preprocess, max_points=None)
         self.samples = [
-            Sample(*preprocess_cloud(d.xyz, d.rgb, preprocess), d.pose, d.direction) for d in demos
+            Sample(*preprocess_cloud(d.xyz, d.rgb, once), d.pose, d.direction) for d in demos
         ]
+        self.budget = replace(preprocess, crop_side=None, voxel_size=None)
         self.augment = augment
 
     def __len__(self) -> int:
@@ -43,13 +52,17 @@ class DemoDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         s = self.samples[i]
-        rgb = s.rgb
+        start = 0
+        rng = None
         if self.augment is not None:
             # Drawn from torch's generator, which Lightning seeds (per worker, too).
             rng = np.random.default_rng(int(torch.randint(2**31, ())))
+            start = int(rng.integers(len(s.xyz)))
+        xyz, rgb = preprocess_cloud(s.xyz, s.rgb, self.budget, start)
+        if rng is not None:
             rgb = self.augment(rgb, rng)
         item = {
-            "xyz": torch.as_tensor(s.xyz, dtype=torch.float32),
+            "xyz": torch.as_tensor(xyz, dtype=torch.float32),
             "rgb": torch.as_tensor(rgb, dtype=torch.float32),
             "pose": torch.as_tensor(s.pose, dtype=torch.float64),
         }

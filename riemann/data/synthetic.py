@@ -59,10 +59,11 @@ def synthetic_demo(
     seed: int,
     rotation: str = "z90",
     mug: MugParams = TRAIN_MUGS["blue"],
-    num_points: int = 1024,
+    num_points: int = 2048,
     table_half_size: float = 0.12,
 ) -> Demo:
-    """One scene: ``num_points`` farthest-point samples of the mug and the table top."""
+    """One scene: ``num_points`` farthest-point samples of the mug and the table top (twice
+    the CPU preset's budget, so that training can draw a new sample of it every step)."""
     rng = np.random.default_rng(seed)
     mug_xyz, mug_rgb = mug_surface(mug, n=3 * num_points, seed=seed)
     T = object_pose(rng, rotation, mug_xyz)
@@ -84,7 +85,7 @@ def synthetic_demo(
 
 
 def write_synthetic_demos(
-    out_dir: str | Path, seeds: Iterable[int], rotation: str = "z90", num_points: int = 1024
+    out_dir: str | Path, seeds: Iterable[int], rotation: str = "z90", num_points: int = 2048
 ) -> list[Path]:
     """Write one demo file per seed into ``out_dir`` (skipping files already there)."""
     out_dir = Path(out_dir)
