@@ -36,6 +36,14 @@ def test_observation_is_a_coloured_world_cloud(mug_env, mug_cloud):
     assert np.isin(mug_cloud.ids, arm).sum() > 300  # the robot is in the cloud
 
 
+def test_the_plane_and_the_faucet_keep_300_points_too():
+    for task in ("plane_on_shelf", "turn_faucet"):
+        env = make(task, "T", SEED)
+        cloud = env.observe_labelled()
+        on_target = np.isin(cloud.ids, list(env.target_ids())).sum()
+        assert on_target >= 300, f"{task}: only {on_target} points on the target"
+
+
 def test_same_seed_same_cloud_other_seed_other_cloud(mug_cloud):
     xyz, rgb = make("mug_on_rack", "T", SEED).observe()
     np.testing.assert_array_equal(xyz, mug_cloud.xyz)

@@ -17,18 +17,23 @@ from riemann.assets.parts import Color, convex_part, sample_surface
 
 @dataclass(frozen=True)
 class PlaneParams:
-    """One plane model; the paper's is about 20 cm long."""
+    """One plane model; the paper's is about 20 cm long.
+
+    Body and wings are a little chunky for a toy plane (4.2 x 4 cm fuselage, 7 cm chord),
+    so that the plane keeps enough visible area, hence points, in the sampled cloud next
+    to the shelf (see :mod:`riemann.sim.cameras`).
+    """
 
     name: str
     length: float = 0.22
-    body_width: float = 0.034
-    body_height: float = 0.032
+    body_width: float = 0.042
+    body_height: float = 0.04
     nose: float = 0.035
     tail_cone: float = 0.06
     span: float = 0.2
-    chord: float = 0.055
-    wing_x: float = -0.015  # wing centre along x
-    wing_thickness: float = 0.008
+    chord: float = 0.07
+    wing_x: float = -0.022  # wing centre along x
+    wing_thickness: float = 0.01
     sweep: float = 0.02  # tip set back along -x
     tail_span: float = 0.085
     tail_chord: float = 0.03
@@ -147,7 +152,7 @@ NEW_PLANES: dict[str, PlaneParams] = {
     "blue": PlaneParams(
         name="blue",
         span=0.21,
-        chord=0.05,
+        chord=0.065,
         sweep=0.035,
         nose=0.045,
         fin_height=0.05,
@@ -158,7 +163,7 @@ NEW_PLANES: dict[str, PlaneParams] = {
         name="orange_straight",
         length=0.21,
         span=0.2,
-        chord=0.06,
+        chord=0.075,
         sweep=0.0,
         tail_span=0.09,
         color=(0.9, 0.5, 0.15),

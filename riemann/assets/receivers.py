@@ -84,17 +84,23 @@ def peg_frame(p: RackParams, along: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ShelfParams:
-    """An open-front box shelf with two support rails on its bottom board."""
+    """An open-front box shelf with two support rails on its bottom board.
+
+    Sized for the 21-22 cm long, 20-21 cm span planes with about 1.5 cm to spare along x
+    and y, and room above for the hand that puts the plane down (its top stays below the
+    top board while it backs off): a bigger box only takes points from the plane in the
+    sampled cloud (see :mod:`riemann.sim.cameras`).
+    """
 
     name: str = "shelf"
-    width: float = 0.38  # along x
-    depth: float = 0.3  # along y
-    height: float = 0.32  # outer height
+    width: float = 0.3  # along x
+    depth: float = 0.25  # along y
+    height: float = 0.25  # outer height
     board: float = 0.016
     support_offset: float = 0.05  # rail centres at y = +-offset: under the wings, below the CoM
     support_width: float = 0.016
-    support_height: float = 0.035
-    support_length: float = 0.28
+    support_height: float = 0.025
+    support_length: float = 0.26
     color: Color = (0.82, 0.78, 0.7)
     support_color: Color = (0.35, 0.35, 0.4)
 

@@ -6,14 +6,24 @@ centre, thin per voxel (it bounds the sampler's cost whatever the camera distanc
 farthest-point sample the configured number of points (8192 by default) with open3d.
 
 Plain FPS spreads points evenly over visible area, and 1.6 m^2 of empty table top then
-takes about 70 % of the cloud: a mug keeps about 190 points, the plane model about 70.
-By default the table's slab (known, static geometry) therefore gets a fixed share of the
-points (``TABLE_SHARE``, 20 %) and the rest of the scene (robot, receivers, objects) the
-remainder, each by its own FPS: the mug then keeps about 570 points, the faucet about
-580, the plane about 135. Within the objects the sampling is still plain FPS, so it does
-not depend on an object's orientation. ``table_share=None`` gives the single plain FPS.
-Each point keeps the id of the actor it came from, read from the renderer's
-segmentation, so tests can count the points on the target object.
+takes about 70 % of the cloud: a mug keeps about 190 points, the (earlier, slimmer)
+plane model about 70. By default the known static geometry therefore gets fixed shares
+of the points, each by its own FPS: the table (slab, the steps between its regions and
+the robot's pedestal, found by the table's geometry, :func:`riemann.sim.table.on_table`)
+``TABLE_SHARE`` (15 %), and the robot arm (the points within ``ROBOT_TOLERANCE`` of its
+model posed by its joint state, :func:`riemann.sim.robot.robot_surface`, as a real robot
+filters itself from its cloud) ``ROBOT_SHARE`` (10 %). Both stay in the cloud, sparser.
+Everything else (receivers, distractors, the target) shares the remaining 75 % by one
+plain FPS, so an object's points are its visible area over that of the other movable
+things: over the oracle's 20 test seeds per setting (``results/sim/oracle.md``) the mug
+keeps at least 859 points (medians 947-1244), the faucet at least 921 (988-1085), the
+plane at least 328 (medians 388-509; fewest with distractors, and the shelf, 0.30 x 0.25
+x 0.25 m, still takes most of the 75 %). Only 20 % for the table's slab and the arm and
+table's other points in with the objects gave the plane about 135. The movable objects
+are never told apart by segmentation, and within them the sampling is plain FPS, so it
+does not depend on an object's orientation. ``table_share=None`` gives the single plain
+FPS. Each point keeps the id of the actor it came from, read from the renderer's
+segmentation, only so tests can count the points on the target object.
 """
 
 from __future__ import annotations
@@ -26,13 +36,16 @@ import sapien
 from scipy.spatial import cKDTree
 
 from riemann.sim.builder import to_sapien
-from riemann.sim.table import on_table_slab
+from riemann.sim.robot import robot_surface
+from riemann.sim.table import on_table
 
 WIDTH, HEIGHT, FOVY = 320, 240, np.deg2rad(60.0)
 CROP_CENTER, CROP_SIDE = (0.0, 0.0, 0.0), 2.0
 VOXEL = 0.012
 FINE_VOXEL = 0.008  # off the table, where most points go with a table share
-TABLE_SHARE = 0.2
+TABLE_SHARE = 0.15
+ROBOT_SHARE = 0.1
+ROBOT_TOLERANCE = 0.006  # metres from the robot model's surface
 
 
 def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -72,11 +85,16 @@ class CameraRig:
     """The six cameras of one scene and the fusion pipeline."""
 
     def __init__(
-        self, scene: sapien.Scene, n_points: int = 8192, table_share: float | None = TABLE_SHARE
+        self,
+        scene: sapien.Scene,
+        n_points: int = 8192,
+        table_share: float | None = TABLE_SHARE,
+        robot: sapien.physx.PhysxArticulation | None = None,
     ) -> None:
         self.scene = scene
         self.n_points = n_points
         self.table_share = table_share
+        self.robot = robot
         self.cameras = []
         for i, pose in enumerate(camera_poses()):
             cam = scene.add_camera(f"camera_{i}", WIDTH, HEIGHT, FOVY, 0.05, 4.0)
@@ -104,7 +122,9 @@ class CameraRig:
 
     def observe(self) -> Cloud:
         """One observation: capture, crop, voxel-thin and farthest-point sample."""
-        return downsample(self.capture(), self.n_points, self.table_share)
+        cloud = self.capture()
+        robot = None if self.robot is None else robot_surface(self.robot)
+        return downsample(cloud, self.n_points, self.table_share, robot)
 
 
 def _voxel_first(cloud: Cloud, voxel: float) -> Cloud:
@@ -132,25 +152,52 @@ def _take(cloud: Cloud, mask: np.ndarray) -> Cloud:
     return Cloud(cloud.xyz[mask], cloud.rgb[mask], cloud.ids[mask])
 
 
-def downsample(cloud: Cloud, n_points: int, table_share: float | None = TABLE_SHARE) -> Cloud:
+def _concat(clouds: list[Cloud]) -> Cloud:
+    return Cloud(
+        np.concatenate([c.xyz for c in clouds]),
+        np.concatenate([c.rgb for c in clouds]),
+        np.concatenate([c.ids for c in clouds]),
+    )
+
+
+def downsample(
+    cloud: Cloud,
+    n_points: int,
+    table_share: float | None = TABLE_SHARE,
+    robot: np.ndarray | None = None,
+    robot_share: float = ROBOT_SHARE,
+) -> Cloud:
     """Crop to the 2 m cube, thin per voxel and farthest-point sample ``n_points``.
 
-    With ``table_share`` None, one FPS over the whole cloud. With a share, the table's
-    slab (known static geometry, :func:`riemann.sim.table.on_table_slab`) gets that share
-    of the points and everything else (robot, objects) the rest, each by its own FPS, so
-    the objects are not starved by 1.6 m^2 of empty table top.
+    With ``table_share`` None, one FPS over the whole cloud. With a share, the known
+    static geometry gets fixed shares of the points, each by its own FPS: the table
+    (slab, steps and pedestal, :func:`riemann.sim.table.on_table`) ``table_share`` and,
+    when ``robot`` (points on the robot's surface at its joint state,
+    :func:`riemann.sim.robot.robot_surface`) is given, the points within
+    ``ROBOT_TOLERANCE`` of it ``robot_share``; everything else (receivers, objects) gets
+    the remainder by one plain FPS. A group with fewer voxels than its share passes the
+    unused points on to the rest. No renderer segmentation is used.
     """
     keep = np.all(np.abs(cloud.xyz - np.asarray(CROP_CENTER)) <= CROP_SIDE / 2, axis=1)
     cropped = _take(cloud, keep)
     if table_share is None:
         return _fps(_voxel_first(cropped, VOXEL), n_points)
-    slab = on_table_slab(cropped.xyz)
-    table = _voxel_first(_take(cropped, slab), VOXEL)
-    rest = _voxel_first(_take(cropped, ~slab), FINE_VOXEL)
-    k_rest = min(len(rest.xyz), n_points - min(len(table.xyz), round(table_share * n_points)))
-    a, b = _fps(rest, k_rest), _fps(table, n_points - k_rest)
-    return Cloud(
-        np.concatenate([a.xyz, b.xyz]),
-        np.concatenate([a.rgb, b.rgb]),
-        np.concatenate([a.ids, b.ids]),
-    )
+    on_tab = on_table(cropped.xyz)
+    table = _voxel_first(_take(cropped, on_tab), VOXEL)
+    rest = _voxel_first(_take(cropped, ~on_tab), FINE_VOXEL)
+    groups = [(table, table_share)]
+    if robot is not None and len(robot):
+        dist, _ = cKDTree(robot).query(rest.xyz, distance_upper_bound=ROBOT_TOLERANCE)
+        on_robot = dist < ROBOT_TOLERANCE
+        groups.append((_take(rest, on_robot), robot_share))
+        rest = _take(rest, ~on_robot)
+    quota = [min(len(g.xyz), round(share * n_points)) for g, share in groups]
+    k_rest = min(len(rest.xyz), n_points - sum(quota))
+    if k_rest < n_points - sum(quota):  # too little else: static geometry fills up
+        spare = n_points - sum(quota) - k_rest
+        for i, (g, _) in enumerate(groups):
+            extra = min(spare, len(g.xyz) - quota[i])
+            quota[i] += extra
+            spare -= extra
+    parts = [_fps(rest, k_rest)] + [_fps(g, k) for (g, _), k in zip(groups, quota, strict=True)]
+    return _concat(parts)

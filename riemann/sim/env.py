@@ -90,7 +90,7 @@ class Env:
         self.task: Task = TASK_CLASSES[layout.task](self.scene, layout, self.gripper, user_mesh)
         dropped = layout.target.rotation is not None or bool(layout.distractors)
         self.task.settle(360 if dropped else 60)
-        self.rig = CameraRig(self.scene, self.n_points, self.table_share)
+        self.rig = CameraRig(self.scene, self.n_points, self.table_share, robot=self.arm)
         self.layout = layout
 
     # -- the API -----------------------------------------------------------------------
@@ -187,9 +187,10 @@ def make(
     in the canonical frame of that object (see :mod:`riemann.assets`).
     ``instance``: force a named instance instead of the setting's draw, e.g. a paper
     Table 6 mug (``"flat"``, ``"tall"``, ``"fat"``, ``"new"``) in setting NP.
-    ``table_share``: the share of the points given to the table's slab, the rest going to
-    the robot and the objects (see :func:`riemann.sim.cameras.downsample`); None samples
-    the whole cloud by one farthest-point sampling.
+    ``table_share``: the share of the points given to the table (by its geometry); the
+    robot arm gets ``ROBOT_SHARE`` and the receivers and objects the rest (see
+    :func:`riemann.sim.cameras.downsample`); None samples the whole cloud by one
+    farthest-point sampling.
     """
     return Env(
         task,

@@ -152,10 +152,12 @@ def markdown(report: dict) -> str:
         "",
         "## Target-object points per cloud (first stage, renderer segmentation)",
         "",
-        "8192 points per cloud; the table's slab gets 20 % of them and the rest of the scene the "
-        "remainder, each by farthest-point sampling (see `riemann/sim/cameras.py`). With "
-        "one plain FPS over the whole cloud (`table_share=None`) the counts were about 190 "
-        "(mug), 70 (plane) and 200 (faucet).",
+        "8192 points per cloud; the known static geometry gets fixed shares, the table "
+        "(slab, steps, pedestal; by its geometry) 15 % and the robot arm (within 6 mm of "
+        "its model at its joint state) 10 %, and the rest of the scene (receivers, "
+        "objects) the remainder, each by farthest-point sampling (see "
+        "`riemann/sim/cameras.py`). With one plain FPS over the whole cloud "
+        "(`table_share=None`) the counts were about 190 (mug), 70 (plane) and 200 (faucet).",
         "",
         "| task | " + " | ".join(SETTINGS) + " |",
         "|---|" + "---|" * len(SETTINGS),

@@ -84,6 +84,57 @@ def simplify_visuals(art: sapien.physx.PhysxArticulation) -> None:
         entity.add_component(new)
 
 
+SURFACE_SPACING = 0.003  # metres between the robot's surface samples (on average)
+_LINK_SAMPLES: dict[tuple[str, str], np.ndarray] = {}
+
+
+def _link_samples(link) -> np.ndarray:
+    """Points on one link's visual meshes, in the link frame, about ``SURFACE_SPACING``
+    apart (computed once per process and link)."""
+    entity = link.entity
+    key = (link.articulation.name, entity.name)
+    if key not in _LINK_SAMPLES:
+        body = entity.find_component_by_type(sapien.render.RenderBodyComponent)
+        pts = [np.zeros((0, 3))]
+        rng = np.random.default_rng(0)
+        for shape in [] if body is None else body.render_shapes:
+            T = to_matrix(shape.local_pose)
+            for part in shape.parts:
+                v = np.asarray(part.vertices, dtype=np.float64) * np.asarray(shape.scale)
+                tri = v[np.asarray(part.triangles, dtype=np.int64)]
+                area = 0.5 * np.linalg.norm(
+                    np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1
+                )
+                n = int(np.ceil(area.sum() / SURFACE_SPACING**2))
+                if n == 0:
+                    continue
+                face = rng.choice(len(tri), n, p=area / area.sum())
+                u, w = rng.random((2, n))
+                flip = u + w > 1
+                u[flip], w[flip] = 1 - u[flip], 1 - w[flip]
+                a, b, c = tri[face, 0], tri[face, 1], tri[face, 2]
+                local = a + u[:, None] * (b - a) + w[:, None] * (c - a)
+                pts.append(local @ T[:3, :3].T + T[:3, 3])
+        _LINK_SAMPLES[key] = np.concatenate(pts)
+    return _LINK_SAMPLES[key]
+
+
+def robot_surface(art: sapien.physx.PhysxArticulation) -> np.ndarray:
+    """Points on the robot's visual surface at its current joint state: (M, 3), world.
+
+    Only the robot model and its link poses (forward kinematics of the joint state) go
+    in, no renderer segmentation: a real set-up filters its own robot from the cloud the
+    same way.
+    """
+    out = []
+    for link in art.get_links():
+        local = _link_samples(link)
+        if len(local):
+            T = to_matrix(link.entity.pose)
+            out.append(local @ T[:3, :3].T + T[:3, 3])
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
 def load_panda_arm(scene: sapien.Scene) -> sapien.physx.PhysxArticulation:
     """The Panda arm at the origin, fixed in its ready pose, visible, colliding with nothing."""
     loader = scene.create_urdf_loader()

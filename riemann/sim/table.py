@@ -22,6 +22,7 @@ OUTER_RADIUS = 0.75
 INNER_RADIUS = 0.25
 THICKNESS = 0.02
 PEDESTAL_RADIUS = 0.11
+PEDESTAL_BOTTOM = -0.12
 
 
 @dataclass(frozen=True)
@@ -111,21 +112,29 @@ def table_parts(wedge_angle: float = np.deg2rad(15.0)) -> list[trimesh.Trimesh]:
                 for z in (reg.height - THICKNESS, reg.height)
             ]
             parts.append(convex_part(np.array(pts), TABLE_COLOR))
-    parts.append(cylinder_part(PEDESTAL_RADIUS, -0.12, 0.0, PEDESTAL_COLOR, n=32))
+    parts.append(cylinder_part(PEDESTAL_RADIUS, PEDESTAL_BOTTOM, 0.0, PEDESTAL_COLOR, n=32))
     return parts
 
 
-def on_table_slab(xyz: np.ndarray, tolerance: float = 0.004) -> np.ndarray:
-    """Whether each point of ``xyz`` (M, 3) lies on the table's slab (top or edges).
+def on_table(xyz: np.ndarray, tolerance: float = 0.004) -> np.ndarray:
+    """Whether each point of ``xyz`` (M, 3) lies on the table: its slab (top, edges and
+    the steps between regions) or the robot's pedestal.
 
     Pure geometry of the known, static table (no renderer segmentation), so a real
-    set-up can do the same with its measured table planes.
+    set-up can do the same with its measured table model.
     """
+    xyz = np.asarray(xyz, dtype=np.float64)
     r = np.linalg.norm(xyz[:, :2], axis=1)
-    angle = np.mod(np.arctan2(xyz[:, 1], xyz[:, 0]), 2 * np.pi)
-    height = np.full(len(xyz), np.nan)
-    for reg in REGIONS.values():
-        height[(angle >= reg.start) & (angle < reg.stop)] = reg.height
-    ring = (r >= INNER_RADIUS - tolerance) & (r <= OUTER_RADIUS + tolerance)
+    angle = np.arctan2(xyz[:, 1], xyz[:, 0])
     z = xyz[:, 2]
-    return ring & (z <= height + tolerance) & (z >= height - THICKNESS - tolerance)
+    pad = tolerance / np.maximum(r, 1e-6)  # the steps' faces lie on the sector edges
+    on = np.zeros(len(xyz), dtype=bool)
+    for reg in REGIONS.values():
+        a = np.mod(angle - reg.start + pad, 2 * np.pi)
+        in_sector = a <= (reg.stop - reg.start) + 2 * pad
+        on |= in_sector & (z <= reg.height + tolerance) & (z >= reg.height - THICKNESS - tolerance)
+    ring = (r >= INNER_RADIUS - tolerance) & (r <= OUTER_RADIUS + tolerance)
+    pedestal = (
+        (r <= PEDESTAL_RADIUS + tolerance) & (z <= tolerance) & (z >= PEDESTAL_BOTTOM - tolerance)
+    )
+    return (ring & on) | pedestal

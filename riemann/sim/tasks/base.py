@@ -229,9 +229,10 @@ class Task:
         self.gripper.step(20)
 
     def insert_and_release(
-        self, pose: np.ndarray, pre: np.ndarray, target: sapien.Entity
+        self, pose: np.ndarray, pre: np.ndarray, target: sapien.Entity, back_off: float = 0.08
     ) -> str | None:
-        """Carry to ``pre``, move to ``pose``, open, back off; why it failed, or None."""
+        """Carry to ``pre``, move to ``pose``, open, back off ``back_off`` metres along
+        the approach axis; why it failed, or None."""
         g = self.gripper
         if not self.held(target):
             return "the object is not in the gripper (the pick failed or it slipped out)"
@@ -239,7 +240,7 @@ class Task:
         if g.move_to(pose[:3, 3], speed=0.15) > 0.015:
             return "collision on approach: the held object was blocked before the goal"
         g.set_fingers(FINGER_OPEN, 60)
-        g.move_to(g.tcp_pose()[:3, 3] - 0.08 * pose[:3, 2])
+        g.move_to(g.tcp_pose()[:3, 3] - back_off * pose[:3, 2])
         g.park()
         g.step(SETTLE_STEPS)
         return None

@@ -26,6 +26,8 @@ from riemann.sim.tasks.base import (
 )
 from riemann.sim.tasks.instances import all_instances
 
+BACK_OFF = 0.04  # after release, up along the approach axis: the fingertips clear the body
+
 
 class PlaneOnShelf(Task):
     """Pick the plane by the middle of its body; put it on the shelf's two supports."""
@@ -39,7 +41,13 @@ class PlaneOnShelf(Task):
             load_user_parts(user_mesh, self.params.color) if user_mesh else plane_parts(self.params)
         )
         self.shelf_params = ShelfParams()
-        self.shelf = self.place_receiver(shelf_parts(self.shelf_params), "shelf", 0.25, 0.33)
+        sp = self.shelf_params
+        self.shelf = self.place_receiver(
+            shelf_parts(sp),
+            "shelf",
+            float(np.hypot(sp.width, sp.depth)) / 2 + 0.01,
+            sp.height + 0.01,
+        )
         self.shelf_pose = self.receiver_pose
         self.plane = self.place_target("plane", density=300.0)
 
@@ -88,7 +96,8 @@ class PlaneOnShelf(Task):
             return self.pick(pose, self.plane)
         pre = pose.copy()
         pre[:3, 3] -= 0.15 * self.shelf_pose[:3, 1]  # out of the open front
-        why = self.insert_and_release(pose, pre, self.plane)
+        # Back off only as far as clears the fuselage: the top board is close above.
+        why = self.insert_and_release(pose, pre, self.plane, back_off=BACK_OFF)
         if why:
             return result(False, why)
         rel = np.linalg.inv(self.shelf_pose) @ self.target_pose()
