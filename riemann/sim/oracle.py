@@ -157,7 +157,8 @@ def markdown(report: dict) -> str:
         "its model at its joint state) 10 %, and the rest of the scene (receivers, "
         "objects) the remainder, each by farthest-point sampling (see "
         "`riemann/sim/cameras.py`). With one plain FPS over the whole cloud "
-        "(`table_share=None`) the counts were about 190 (mug), 70 (plane) and 200 (faucet).",
+        "(`table_share=None`) the earlier, slimmer plane kept about 70 points and the mug "
+        "about 190.",
         "",
         "| task | " + " | ".join(SETTINGS) + " |",
         "|---|" + "---|" * len(SETTINGS),
