@@ -27,9 +27,12 @@ class RiEMannModule(L.LightningModule):
     """Trains :class:`RiEMannPolicy`; the checkpoint carries the resolved policy config.
 
     ``roi_reference``: the ROI centre in training, ``"ground_truth"`` (the authors' code)
-    or ``"saliency"`` (phi's prediction, as at inference). ``pool_reference``: the centre of
-    psi2's r2 pooling in training, ``"prediction"`` (psi1's translation, as at inference,
-    so that psi2 learns correct axes wherever psi1 points) or ``"ground_truth"``.
+    or ``"saliency"`` (phi's prediction, as at inference); ``roi_jitter`` (metres) moves the
+    ground-truth centre by isotropic Gaussian noise of that standard deviation per axis,
+    so that psi1 and psi2 learn from ROIs as far off as phi's at inference.
+    ``pool_reference``: the centre of psi2's r2 pooling in training, ``"prediction"``
+    (psi1's translation, as at inference, so that psi2 learns correct axes wherever psi1
+    points) or ``"ground_truth"``.
     Validation always uses predictions.
     """
 
@@ -46,6 +49,7 @@ class RiEMannModule(L.LightningModule):
         position_warmup_epochs: int = 1,
         roi_reference: Literal["ground_truth", "saliency"] = "ground_truth",
         pool_reference: Literal["prediction", "ground_truth"] = "prediction",
+        roi_jitter: float = 0.0,
     ):
         super().__init__()
         config = PolicyConfig.from_yaml(model_config, model_overrides)
@@ -57,12 +61,17 @@ class RiEMannModule(L.LightningModule):
         checkpoint["policy_config"] = _plain(self.policy.config.to_dict())
 
     def forward(
-        self, batch: dict[str, Any], ground_truth_roi: bool = False, ground_truth_pool: bool = False
+        self,
+        batch: dict[str, Any],
+        ground_truth_roi: bool = False,
+        ground_truth_pool: bool = False,
+        roi_jitter: float = 0.0,
     ) -> PolicyOutput:
         target = batch["pose"][:, :3, 3]
+        roi_center = target + roi_jitter * torch.randn_like(target) if ground_truth_roi else None
         return self.policy(
             batch["xyz"], batch["rgb"],
-            roi_center=target if ground_truth_roi else None,
+            roi_center=roi_center,
             pool_center=target if ground_truth_pool else None,
         )
 
@@ -72,6 +81,7 @@ class RiEMannModule(L.LightningModule):
             batch,
             ground_truth_roi=h.roi_reference == "ground_truth",
             ground_truth_pool=h.pool_reference == "ground_truth",
+            roi_jitter=h.roi_jitter,
         )
         terms = policy_loss(
             out, batch["pose"], batch.get("direction"), h.axis_weight,

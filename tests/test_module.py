@@ -1,0 +1,61 @@
+"""What the LightningModule feeds the policy in training: ROI and pooling references."""
+
+from __future__ import annotations
+
+import torch
+
+from riemann.data.synthetic import synthetic_demo
+from riemann.module import RiEMannModule
+
+TINY = {
+    "saliency": {"layers": 1, "max_degree": 1, "channels": 4},
+    "translation": {"layers": 1, "max_degree": 1, "channels": 4},
+    "orientation": {"layers": 1, "max_degree": 1, "channels": 4},
+}
+
+
+def _batch():
+    demo = synthetic_demo(seed=1, num_points=256)
+    return {
+        "xyz": [torch.as_tensor(demo.xyz)],
+        "rgb": [torch.as_tensor(demo.rgb)],
+        "pose": torch.as_tensor(demo.pose)[None],
+    }
+
+
+def _roi_distances(module, batch, **kwargs):
+    with torch.no_grad():
+        out = module(batch, ground_truth_roi=True, **kwargs)
+    return (out.roi.xyz - batch["pose"][0, :3, 3].float()).norm(dim=-1)
+
+
+def test_ground_truth_roi_is_centred_on_the_target_and_jitter_moves_it():
+    module = RiEMannModule(model_overrides=TINY)
+    batch = _batch()
+    r1 = module.policy.config.r1
+    exact = _roi_distances(module, batch)
+    assert len(exact) >= module.policy.config.min_roi_points
+    assert exact.max() < r1
+    torch.manual_seed(0)
+    moved = _roi_distances(module, batch, roi_jitter=0.05)
+    assert moved.max() > r1, "a 5 cm jitter should take the ROI beyond r1 of the target"
+
+
+def test_pool_centre_follows_the_reference():
+    module = RiEMannModule(model_overrides=TINY)
+    batch = _batch()
+    target = batch["pose"][0, :3, 3].float()
+    with torch.no_grad():
+        predicted = module(batch, ground_truth_roi=True)
+        exact = module(batch, ground_truth_roi=True, ground_truth_pool=True)
+    roi = predicted.roi.xyz
+    near = lambda c: (roi - c).norm(dim=-1) < module.policy.config.r2  # noqa: E731
+    vectors = module.policy.orientation(roi, predicted.roi.features(torch.float32),
+                                        predicted.roi.batch).reshape(-1, 3, 3)
+
+    def axes_pooled_at(centre):
+        pooled = vectors[near(centre)].mean(0)
+        return (pooled / pooled.norm(dim=-1, keepdim=True)).T
+
+    torch.testing.assert_close(exact.axes[0], axes_pooled_at(target).detach())
+    torch.testing.assert_close(predicted.axes[0], axes_pooled_at(predicted.translation[0]).detach())
