@@ -13,12 +13,18 @@ trainer:
     - class_path: lightning.pytorch.loggers.WandbLogger
       init_args: {save_dir: outputs/fit, project: riemann, offline: true}
   callbacks:
+    # last.ckpt after every epoch, for `--ckpt_path outputs/fit/checkpoints/last.ckpt`.
+    # (Lightning's `save_last` writes it only in epochs where the monitored metric improved.)
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args:
+        dirpath: outputs/fit/checkpoints
+        filename: last
+        enable_version_counter: false
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
         dirpath: outputs/fit/checkpoints
         monitor: val/geodesic
         mode: min
-        save_last: true
         filename: "best-{epoch:03d}"
 model:
   model_config: conf/model/cpu.yaml

@@ -7,8 +7,11 @@ import json
 
 import numpy as np
 import pytest
+import torch
+import yaml
 
 from riemann import RiEMannPolicy, evaluate
+from riemann.config import CONF_DIR
 from riemann.data.demo import read_demo
 from riemann.fit import main
 from riemann.geometry import geodesic_distance
@@ -20,6 +23,14 @@ TINY = {
 }
 
 
+def shipped_callbacks(out) -> str:
+    """The checkpoint callbacks of ``conf/fit.yaml``, writing into ``out/checkpoints``."""
+    callbacks = yaml.safe_load((CONF_DIR / "fit.yaml").read_text())["trainer"]["callbacks"]
+    for c in callbacks:
+        c["init_args"]["dirpath"] = str(out / "checkpoints")
+    return json.dumps(callbacks)
+
+
 def fit_args(root, out, epochs, *extra):
     return [
         f"--trainer.max_epochs={epochs}",
@@ -27,9 +38,7 @@ def fit_args(root, out, epochs, *extra):
         f"--trainer.default_root_dir={out}",
         f'--trainer.logger=[{{"class_path": "lightning.pytorch.loggers.CSVLogger", '
         f'"init_args": {{"save_dir": "{out}", "name": "csv"}}}}]',
-        f'--trainer.callbacks=[{{"class_path": "lightning.pytorch.callbacks.ModelCheckpoint", '
-        f'"init_args": {{"dirpath": "{out}/checkpoints", "monitor": "val/geodesic", '
-        f'"save_last": true, "filename": "best"}}}}]',
+        f"--trainer.callbacks={shipped_callbacks(out)}",
         f"--model.model_overrides={json.dumps(TINY)}",
         f"--data.root={root}",
         "--data.synthetic_episodes=0",
@@ -45,8 +54,8 @@ def logged_epochs(out, version):
 
 def test_fit_writes_checkpoints_that_load_and_predict(synthetic_root, tmp_path):
     main(fit_args(synthetic_root, tmp_path, 1))
-    last, best = tmp_path / "checkpoints" / "last.ckpt", tmp_path / "checkpoints" / "best.ckpt"
-    assert last.exists() and best.exists()
+    last = tmp_path / "checkpoints" / "last.ckpt"
+    assert last.exists() and len(list((tmp_path / "checkpoints").glob("best-*.ckpt"))) == 1
     assert (tmp_path / "csv" / "version_0" / "config.yaml").exists()  # SaveConfigCallback
     policy = RiEMannPolicy.load(last)
     assert policy.config.saliency.channels == 4
@@ -76,9 +85,19 @@ def test_interrupted_training_resumes_from_last_checkpoint(synthetic_root, tmp_p
     assert cli.trainer.current_epoch == 3
 
 
-def test_load_rejects_a_foreign_checkpoint(tmp_path):
-    import torch
+def test_last_checkpoint_is_the_last_epoch_even_when_validation_stops_improving(
+    synthetic_root, tmp_path
+):
+    # With zero learning rates validation never improves after epoch 0: the best
+    # checkpoint stays at epoch 0, last.ckpt must still follow every epoch.
+    frozen = [f"--model.lr_{net}=0" for net in ("saliency", "translation", "orientation")]
+    main(fit_args(synthetic_root, tmp_path, 3, *frozen))
+    checkpoints = tmp_path / "checkpoints"
+    assert torch.load(checkpoints / "last.ckpt", weights_only=True)["epoch"] == 2
+    assert [p.name for p in checkpoints.glob("best-*.ckpt")] == ["best-epoch=000.ckpt"]
 
+
+def test_load_rejects_a_foreign_checkpoint(tmp_path):
     path = tmp_path / "other.ckpt"
     torch.save({"state_dict": {}}, path)
     with pytest.raises(ValueError, match="not a RiEMann training checkpoint"):
