@@ -14,32 +14,76 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
-from riemann.data.demo import list_demos, read_demo
-from riemann.geometry import geodesic_distance
+from riemann.data.demo import Demo, list_demos, read_demo
+from riemann.geometry import geodesic_distance, rotation_angle
 from riemann.model import RiEMannPolicy
 
 
+def stage_errors(policy: RiEMannPolicy, demo: Demo) -> dict[str, float]:
+    """Where a prediction goes wrong: each stage's error, alone and given true inputs.
+
+    ``saliency_error`` (phi's point, metres); ``translation_error`` and
+    ``rotation_error_deg`` of the whole policy; ``translation_error_true_roi`` (psi1 on
+    the ROI around the true point) and ``rotation_error_deg_true_pool`` (psi2 pooled at
+    the true point): the gap between a stage's error and its given-true-input error is
+    what the stage before it costs.
+    """
+    xyz, rgb = policy.preprocess(demo.xyz, demo.rgb)
+    param = next(policy.parameters())
+    to = dict(dtype=param.dtype, device=param.device)
+    cloud = ([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
+    target = torch.as_tensor(demo.pose, **to)[None]
+    t = target[:, :3, 3]
+    with torch.no_grad():
+        full = policy(*cloud)
+        true_roi = policy(*cloud, roi_center=t)
+        true_pool = policy(*cloud, roi_center=t, pool_center=t)
+
+    def degrees(out) -> float:
+        return float(rotation_angle(target[0, :3, :3], out.rotation[0])) * 180 / np.pi
+
+    def metres(point: torch.Tensor) -> float:
+        return float((point[0] - t[0]).norm())
+
+    return {
+        "geodesic": float(geodesic_distance(demo.pose, full.pose[0].double().cpu().numpy())),
+        "saliency_error": metres(full.saliency_point),
+        "translation_error": metres(full.translation),
+        "rotation_error_deg": degrees(full),
+        "translation_error_true_roi": metres(true_roi.translation),
+        "rotation_error_deg_true_pool": degrees(true_pool),
+    }
+
+
 def evaluate_demos(policy: RiEMannPolicy, directory: str | Path) -> dict:
-    """Per-episode geodesic distance and translation error; means over the folder.
+    """Per-episode geodesic distance and :func:`stage_errors`; means over the folder.
 
     The first episode's scene and poses are kept under ``"example"`` for figures.
     """
     episodes, example = [], None
     for path in tqdm(list_demos(directory), desc=f"evaluate {Path(directory).name}", leave=False):
         demo = read_demo(path)
-        pred = policy.predict(demo.xyz, demo.rgb)["pose"]
-        episodes.append({
-            "file": path.name,
-            "geodesic": float(geodesic_distance(demo.pose, pred)),
-            "translation_error": float(np.linalg.norm(pred[:3, 3] - demo.pose[:3, 3])),
-        })
+        episodes.append({"file": path.name, **stage_errors(policy, demo)})
         if example is None:
-            example = (demo.xyz, demo.rgb, demo.pose, pred)
-    d = np.array([e["geodesic"] for e in episodes])
-    return {"directory": str(directory), "episodes": episodes, "example": example,
-            "mean_geodesic": float(d.mean()), "median_geodesic": float(np.median(d))}
+            example = (demo.xyz, demo.rgb, demo.pose, policy.predict(demo.xyz, demo.rgb)["pose"])
+    keys = [k for k in episodes[0] if k != "file"]
+    means = {f"mean_{k}": float(np.mean([e[k] for e in episodes])) for k in keys}
+    return {"directory": str(directory), "episodes": episodes, "example": example, **means,
+            "median_geodesic": float(np.median([e["geodesic"] for e in episodes]))}
+
+
+def summary_line(r: dict) -> str:
+    """One line of an :func:`evaluate_demos` result: the means, stage by stage."""
+    cm = {k: 100 * r[f"mean_{k}"] for k in
+          ("saliency_error", "translation_error", "translation_error_true_roi")}
+    return (f"{len(r['episodes'])} episodes, mean geodesic {r['mean_geodesic']:.4f}; "
+            f"saliency {cm['saliency_error']:.1f} cm, translation {cm['translation_error']:.1f} "
+            f"cm ({cm['translation_error_true_roi']:.1f} with the true ROI), rotation "
+            f"{r['mean_rotation_error_deg']:.1f} deg "
+            f"({r['mean_rotation_error_deg_true_pool']:.1f} pooled at the true point)")
 
 
 def write_json(path: str | Path, data: dict) -> None:
@@ -63,7 +107,7 @@ def main(argv: list[str] | None = None) -> dict:
     policy = RiEMannPolicy.load(args.checkpoint)
     results = {str(d): evaluate_demos(policy, d) for d in args.demos}
     for d, r in results.items():
-        print(f"{d}: mean geodesic {r['mean_geodesic']:.4f} over {len(r['episodes'])} episodes")
+        print(f"{d}: {summary_line(r)}")
     if args.figure:
         figure_of(results, args.figure)
     if args.out:

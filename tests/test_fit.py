@@ -73,6 +73,9 @@ def test_fit_writes_checkpoints_that_load_and_predict(synthetic_root, tmp_path):
     first = read_demo(demos / result["episodes"][0]["file"])
     expected = geodesic_distance(first.pose, policy.predict(first.xyz, first.rgb)["pose"])
     assert result["episodes"][0]["geodesic"] == pytest.approx(float(expected), rel=1e-6)
+    for e in result["episodes"]:  # D_geo^2 = angle^2 + distance^2, from the stage errors
+        angle = np.deg2rad(e["rotation_error_deg"])
+        assert e["geodesic"] ** 2 == pytest.approx(angle**2 + e["translation_error"] ** 2, rel=1e-4)
     assert figure.stat().st_size > 10_000
 
 
