@@ -8,7 +8,9 @@ import pytest
 import torch
 
 os.environ.setdefault("WANDB_MODE", "offline")
-torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+# At most 2 threads (this is a 2-core CI machine); OMP_NUM_THREADS wins when set, so
+# that two test processes can share the cores without oversubscribing them.
+torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS") or max(1, min(2, os.cpu_count() or 1))))
 
 
 @pytest.fixture
