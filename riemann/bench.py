@@ -514,6 +514,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--budget", type=float, default=60.0, help="seconds per measurement")
     p.add_argument("--backbones", default=",".join(BACKBONES),
                    help="comma-separated backbones for the network table")
+    p.add_argument("--presets", default=None,
+                   help="comma-separated model presets for the policy section "
+                   f"({','.join(PRESETS)}; default: all, --quick: cpu)")
     p.add_argument("--sections", default=None,
                    help=f"comma-separated subset of {','.join(SECTIONS)} (default: all; "
                    "--quick leaves out allocator and compile)")
@@ -525,7 +528,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args.layer_degree = 4 if full else 2
     args.layer_points = 1024 if full else 64
     args.layer_repeats = 3 if full else 2
-    args.presets = ["paper", "cpu"] if full else ["cpu"]
+    args.presets = args.presets.split(",") if args.presets else (
+        list(PRESETS) if full else ["cpu"])
+    if set(args.presets) - set(PRESETS):
+        p.error(f"unknown presets {sorted(set(args.presets) - set(PRESETS))}; "
+                f"expected some of {list(PRESETS)}")
     args.scene_points = 8192 if full else 512
     args.fps = [(8192, 1024), (49152, 8192)] if full else [(2048, 256)]
     args.train_batch = 4

@@ -2,7 +2,7 @@
 
 Held-out episodes of the same distribution, and with arbitrary 3D rotations of the mug
 (the generalisation that equivariance buys). Slow: minutes on a 2-core CPU.
-Seeds: training 0..9, validation 10..11, tests 1000..1019 (z90) and 2000..2019 (so3).
+Seeds: training 0..9, validation 10..14, tests 1000..1019 (z90) and 2000..2019 (so3).
 ``RIEMANN_LEARNING_EPOCHS`` sets the epochs, ``RIEMANN_LEARNING_OUT`` a folder for the
 summary JSON and figure of each backbone.
 """
@@ -22,7 +22,7 @@ from riemann.evaluate import evaluate_demos, figure_of, write_json
 from riemann.fit import main
 from riemann.model import RiEMannPolicy
 
-EPOCHS = int(os.environ.get("RIEMANN_LEARNING_EPOCHS", "60"))
+EPOCHS = int(os.environ.get("RIEMANN_LEARNING_EPOCHS", "90"))
 
 
 @pytest.mark.slow
@@ -30,7 +30,7 @@ EPOCHS = int(os.environ.get("RIEMANN_LEARNING_EPOCHS", "60"))
 def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path, backbone):
     root = tmp_path / "data"
     write_synthetic_demos(demo_dir(root, TASK, STAGE, "T"), range(10))
-    write_synthetic_demos(demo_dir(root, TASK, STAGE, "val"), range(10, 12))
+    write_synthetic_demos(demo_dir(root, TASK, STAGE, "val"), range(10, 15))
     z90 = demo_dir(root, TASK, STAGE, "test_z90")
     so3 = demo_dir(root, TASK, STAGE, "test_so3")
     write_synthetic_demos(z90, range(1000, 1020), rotation="z90")
@@ -49,13 +49,14 @@ def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path, backbone):
         "--data.batch_size=1",
         f'--model.model_overrides={{"backbone": "{backbone}"}}',
         "--model.lr_saliency=5e-3", "--model.lr_translation=5e-3", "--model.lr_orientation=5e-3",
+        f"--model.lr_step_epochs={EPOCHS // 2}",
     ])
     minutes = (time.perf_counter() - start) / 60
     policy = RiEMannPolicy.load(out / "ckpt" / "best.ckpt")
     same, rotated = evaluate_demos(policy, z90), evaluate_demos(policy, so3)
-    summary = {"backbone": backbone, "epochs": EPOCHS, "train_minutes": minutes,
-               "z90_mean_geodesic": same["mean_geodesic"],
-               "so3_mean_geodesic": rotated["mean_geodesic"]}
+    summary = {"backbone": backbone, "epochs": EPOCHS, "train_minutes": minutes}
+    for name, result in (("z90", same), ("so3", rotated)):  # every stage's mean error
+        summary.update({f"{name}_{k}": v for k, v in result.items() if k.startswith("mean_")})
     report = Path(os.environ.get("RIEMANN_LEARNING_OUT", tmp_path)) / f"cpu_{backbone}.json"
     write_json(report, summary)
     figure_of({"held-out z90": same, "held-out so3": rotated}, report.with_suffix(".png"))

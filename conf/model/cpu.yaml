@@ -1,10 +1,13 @@
-# Small enough to train on 2 CPU cores in minutes (tensor-product backbone).
-backbone: tp
-saliency:    {layers: 2, max_degree: 1, channels: 8, heads: 1, radius: 0.06, max_neighbors: 16}
-translation: {layers: 2, max_degree: 1, channels: 8, heads: 1, radius: 0.04, max_neighbors: 16}
-orientation: {layers: 2, max_degree: 2, channels: 8, heads: 1, radius: 0.04, max_neighbors: 16}
-r1: 0.12
-r2: 0.03
+# Small enough to train on 2 CPU cores in minutes. The so2 backbone: on the synthetic
+# learning test it trained 2.9x faster than tp, as accurate (results/learning/).
+# 32-48 neighbours per point, not 16: aggregates over more points vary less with the
+# sampling, which is what 10 demos of one object otherwise teach the networks to fit.
+backbone: so2
+saliency:    {layers: 2, max_degree: 1, channels: 8, heads: 1, radius: 0.06, max_neighbors: 32}
+translation: {layers: 3, max_degree: 1, channels: 8, heads: 1, radius: 0.04, max_neighbors: 32}
+orientation: {layers: 3, max_degree: 2, channels: 8, heads: 1, radius: 0.06, max_neighbors: 48}
+r1: 0.06
+r2: 0.05
 direction: false
 offset: false
 min_roi_points: 16
