@@ -117,12 +117,14 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 def figure_of(results: dict, path: str | Path) -> Path:
-    """True (solid) and predicted (dashed) frames on each folder's first episode."""
+    """True (solid) and predicted (dashed) frames on each folder's first episode, and
+    every episode's geodesic distance."""
     from riemann.plots import plot_predictions
 
     scenes = [(*r["example"], f"{Path(d).name}: D_geo {r['episodes'][0]['geodesic']:.3f}")
               for d, r in results.items()]
-    return plot_predictions(scenes, path)
+    errors = [[e["geodesic"] for e in r["episodes"]] for r in results.values()]
+    return plot_predictions(scenes, path, errors=errors)
 
 
 if __name__ == "__main__":
