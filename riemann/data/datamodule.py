@@ -52,14 +52,13 @@ class DemoDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         s = self.samples[i]
-        start = 0
-        rng = None
-        if self.augment is not None:
+        if self.augment is None:
+            xyz, rgb = preprocess_cloud(s.xyz, s.rgb, self.budget)
+        else:
             # Drawn from torch's generator, which Lightning seeds (per worker, too).
             rng = np.random.default_rng(int(torch.randint(2**31, ())))
             start = int(rng.integers(len(s.xyz)))
-        xyz, rgb = preprocess_cloud(s.xyz, s.rgb, self.budget, start)
-        if rng is not None:
+            xyz, rgb = preprocess_cloud(s.xyz, s.rgb, self.budget, start)
             rgb = self.augment(rgb, rng)
         item = {
             "xyz": torch.as_tensor(xyz, dtype=torch.float32),
