@@ -22,8 +22,9 @@ from riemann.geometry import geodesic_distance, rotation_angle
 from riemann.model import RiEMannPolicy
 
 
-def stage_errors(policy: RiEMannPolicy, demo: Demo) -> dict[str, float]:
-    """Where a prediction goes wrong: each stage's error, alone and given true inputs.
+def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], np.ndarray]:
+    """Where a prediction goes wrong: each stage's error, alone and given true inputs,
+    and the predicted pose (4x4, what :meth:`RiEMannPolicy.predict` returns).
 
     ``saliency_error`` (phi's point, metres); ``translation_error`` and
     ``rotation_error_deg`` of the whole policy; ``translation_error_true_roi`` (psi1 on
@@ -48,14 +49,15 @@ def stage_errors(policy: RiEMannPolicy, demo: Demo) -> dict[str, float]:
     def metres(point: torch.Tensor) -> float:
         return float((point[0] - t[0]).norm())
 
+    pose = full.pose[0].double().cpu().numpy()
     return {
-        "geodesic": float(geodesic_distance(demo.pose, full.pose[0].double().cpu().numpy())),
+        "geodesic": float(geodesic_distance(demo.pose, pose)),
         "saliency_error": metres(full.saliency_point),
         "translation_error": metres(full.translation),
         "rotation_error_deg": degrees(full),
         "translation_error_true_roi": metres(true_roi.translation),
         "rotation_error_deg_true_pool": degrees(true_pool),
-    }
+    }, pose
 
 
 def evaluate_demos(policy: RiEMannPolicy, directory: str | Path) -> dict:
@@ -66,9 +68,10 @@ def evaluate_demos(policy: RiEMannPolicy, directory: str | Path) -> dict:
     episodes, example = [], None
     for path in tqdm(list_demos(directory), desc=f"evaluate {Path(directory).name}", leave=False):
         demo = read_demo(path)
-        episodes.append({"file": path.name, **stage_errors(policy, demo)})
+        errors, pose = stage_errors(policy, demo)
+        episodes.append({"file": path.name, **errors})
         if example is None:
-            example = (demo.xyz, demo.rgb, demo.pose, policy.predict(demo.xyz, demo.rgb)["pose"])
+            example = (demo.xyz, demo.rgb, demo.pose, pose)
     keys = [k for k in episodes[0] if k != "file"]
     means = {f"mean_{k}": float(np.mean([e[k] for e in episodes])) for k in keys}
     return {"directory": str(directory), "episodes": episodes, "example": example, **means,

@@ -16,6 +16,7 @@ from riemann.config import PreprocessConfig
 from riemann.data.augment import ColorAugmentation
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
 from riemann.data.pointcloud import preprocess_cloud
+from riemann.data.sampling import farthest_point_sample
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
 
 
@@ -44,7 +45,7 @@ class DemoDataset(Dataset):
         self.samples = [
             Sample(*preprocess_cloud(d.xyz, d.rgb, once), d.pose, d.direction) for d in demos
         ]
-        self.budget = replace(preprocess, crop_side=None, voxel_size=None)
+        self.max_points = preprocess.max_points
         self.augment = augment
 
     def __len__(self) -> int:
@@ -52,13 +53,13 @@ class DemoDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         s = self.samples[i]
-        if self.augment is None:
-            xyz, rgb = preprocess_cloud(s.xyz, s.rgb, self.budget)
-        else:
-            # Drawn from torch's generator, which Lightning seeds (per worker, too).
-            rng = np.random.default_rng(int(torch.randint(2**31, ())))
-            start = int(rng.integers(len(s.xyz)))
-            xyz, rgb = preprocess_cloud(s.xyz, s.rgb, self.budget, start)
+        # Drawn from torch's generator, which Lightning seeds (per worker, too).
+        rng = None if self.augment is None else np.random.default_rng(int(torch.randint(2**31, ())))
+        xyz, rgb = s.xyz, s.rgb
+        if self.max_points is not None:
+            start = 0 if rng is None else int(rng.integers(len(xyz)))
+            xyz, rgb = farthest_point_sample(xyz, rgb, self.max_points, start)
+        if rng is not None:
             rgb = self.augment(rgb, rng)
         item = {
             "xyz": torch.as_tensor(xyz, dtype=torch.float32),

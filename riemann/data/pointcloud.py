@@ -66,18 +66,14 @@ def farthest_point_indices(xyz: np.ndarray, k: int, start: int = 0) -> np.ndarra
 
 
 def preprocess_cloud(
-    xyz: np.ndarray, rgb: np.ndarray, config: PreprocessConfig, start: int = 0
+    xyz: np.ndarray, rgb: np.ndarray, config: PreprocessConfig
 ) -> tuple[np.ndarray, np.ndarray]:
     """Crop, voxel grid and farthest-point budget of ``config``, in that order; the same
-    in training (the DataModule) and at inference (``RiEMannPolicy.predict``).
-
-    ``start``: the first point of the farthest-point sampling (a random one in training
-    draws a new sample of the same surfaces).
-    """
+    in training (the DataModule) and at inference (``RiEMannPolicy.predict``)."""
     if config.crop_side is not None:
         xyz, rgb = crop_to_cube(xyz, rgb, config.crop_center, config.crop_side)
     if config.voxel_size is not None:
         xyz, rgb = voxel_downsample(xyz, rgb, config.voxel_size)
     if config.max_points is not None:
-        xyz, rgb = farthest_point_sample(xyz, rgb, config.max_points, start)  # open3d
+        xyz, rgb = farthest_point_sample(xyz, rgb, config.max_points)  # open3d
     return xyz, rgb
