@@ -41,6 +41,7 @@ class PolicyOutput:
     saliency_point: torch.Tensor  # (B, 3)
     axes: torch.Tensor  # (B, 3, 3) normalised pooled axes as columns, before IMGS
     saliency_logits: torch.Tensor  # (M,) one per input point
+    points: PointBatch  # the cloud phi saw
     roi: PointBatch  # the region of interest the psi networks saw
 
     @property
@@ -49,13 +50,16 @@ class PolicyOutput:
         return make_pose(self.rotation, self.translation)
 
 
+def segment_logsumexp(x: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
+    """log sum exp of ``x`` (M,) within each segment (cloud) given by ``segment`` (M,)."""
+    peak = torch.full((count,), -torch.inf, dtype=x.dtype, device=x.device)
+    peak = peak.scatter_reduce(0, segment, x.detach(), reduce="amax", include_self=True)
+    return peak + segment_sum((x - peak[segment]).exp(), segment, count).log()
+
+
 def segment_softmax(logits: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
     """Softmax of ``logits`` (M,) within each segment (cloud) given by ``segment`` (M,)."""
-    peak = torch.full((count,), -torch.inf, dtype=logits.dtype, device=logits.device)
-    peak = peak.scatter_reduce(0, segment, logits, reduce="amax", include_self=True)
-    w = torch.exp(logits - peak[segment])
-    total = torch.zeros(count, dtype=w.dtype, device=w.device).index_add_(0, segment, w)
-    return w / total[segment]
+    return (logits - segment_logsumexp(logits, segment, count)[segment]).exp()
 
 
 def segment_sum(values: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
@@ -160,6 +164,7 @@ class RiEMannPolicy(nn.Module):
             saliency_point=saliency_point,
             axes=axes,
             saliency_logits=logits,
+            points=points,
             roi=roi,
         )
 
@@ -182,17 +187,38 @@ class RiEMannPolicy(nn.Module):
         return {"pose": out.pose[0].cpu().double().numpy(), "direction": direction}
 
 
+def heatmap_divergence(out: PolicyOutput, target: torch.Tensor, sigma: float) -> torch.Tensor:
+    """Mean over clouds of KL(q || p): p is phi's softmax over the cloud, q a Gaussian of
+    width ``sigma`` (metres) around ``target`` (B, 3), normalised over the same points.
+
+    Every point gets a label (near the target or not) instead of one gradient through
+    the weighted mean, which only tells the far points to weigh less all together.
+    Distances only: the term is invariant, so it keeps the policy equivariant.
+    """
+    points = out.points
+    d2 = (points.xyz - target[points.batch]).pow(2).sum(-1)
+    log_q = -d2 / (2 * sigma**2)
+    log_q = log_q - segment_logsumexp(log_q, points.batch, points.num_clouds)[points.batch]
+    logits = out.saliency_logits
+    log_p = logits - segment_logsumexp(logits, points.batch, points.num_clouds)[points.batch]
+    kl = segment_sum(log_q.exp() * (log_q - log_p), points.batch, points.num_clouds)
+    return kl.mean()
+
+
 def policy_loss(
     out: PolicyOutput,
     target_pose: torch.Tensor,
     target_direction: torch.Tensor | None = None,
     axis_weight: float = 0.1,
     position_only: bool = False,
+    heatmap_weight: float = 0.0,
+    heatmap_sigma: float = 0.01,
 ) -> dict[str, torch.Tensor]:
     """Algorithm 1's loss: squared position errors of phi and psi1, squared axis errors.
 
     ``total = MSE(saliency) + MSE(translation) + axis_weight * (MSE(axes) [+ MSE(dir)])``,
     the weighting of the authors' code; ``position_only`` drops the axis terms (warm-up).
+    ``heatmap_weight > 0`` adds that multiple of :func:`heatmap_divergence` for phi.
     """
     t = target_pose[:, :3, 3].to(out.translation.dtype)
     R = target_pose[:, :3, :3].to(out.axes.dtype)
@@ -206,5 +232,8 @@ def policy_loss(
         terms["direction"] = F.mse_loss(out.direction, target_direction.to(out.direction.dtype))
         orientation = orientation + terms["direction"]
     total = terms["saliency"] + terms["translation"]
+    if heatmap_weight > 0:
+        terms["heatmap"] = heatmap_divergence(out, t, heatmap_sigma)
+        total = total + heatmap_weight * terms["heatmap"]
     terms["total"] = total if position_only else total + axis_weight * orientation
     return terms

@@ -33,6 +33,8 @@ class RiEMannModule(L.LightningModule):
     ``pool_reference``: the centre of psi2's r2 pooling in training, ``"prediction"``
     (psi1's translation, as at inference, so that psi2 learns correct axes wherever psi1
     points) or ``"ground_truth"``.
+    ``heatmap_weight``, ``heatmap_sigma``: phi's dense heat-map term (see
+    :func:`riemann.model.heatmap_divergence`), off at 0.
     Validation always uses predictions.
     """
 
@@ -50,6 +52,8 @@ class RiEMannModule(L.LightningModule):
         roi_reference: Literal["ground_truth", "saliency"] = "ground_truth",
         pool_reference: Literal["prediction", "ground_truth"] = "prediction",
         roi_jitter: float = 0.0,
+        heatmap_weight: float = 0.0,
+        heatmap_sigma: float = 0.01,
     ):
         super().__init__()
         config = PolicyConfig.from_yaml(model_config, model_overrides)
@@ -86,6 +90,7 @@ class RiEMannModule(L.LightningModule):
         terms = policy_loss(
             out, batch["pose"], batch.get("direction"), h.axis_weight,
             position_only=self.current_epoch < h.position_warmup_epochs,
+            heatmap_weight=h.heatmap_weight, heatmap_sigma=h.heatmap_sigma,
         )
         bs = len(batch["xyz"])
         self.log_dict({f"train/{k}": v for k, v in terms.items()}, batch_size=bs, prog_bar=False)

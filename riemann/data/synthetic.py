@@ -8,7 +8,10 @@ says where up is, the wall's curvature and the handle below say which way is out
 is what a policy with small receptive fields can learn. Two pose distributions:
 
 * ``"z90"``: upright on the table, rotated about z by up to 90 degrees (setting T),
-* ``"so3"``: an arbitrary 3D rotation, lowered until it rests on the table (setting NP).
+* ``"so3"``: an arbitrary 3D rotation, lowered until it rests on the table (setting NP),
+  or held ``clearance`` above it: a mug resting on its rim has the rim grasp inside the
+  table, and the table's points right at the rim change the very geometry the target is
+  defined by, which no rigid motion of the training scenes contains.
 """
 
 from __future__ import annotations
@@ -40,8 +43,11 @@ def rim_grasp(mug: MugParams, depth: float = 0.015) -> np.ndarray:
     return T
 
 
-def object_pose(rng: np.random.Generator, rotation: str, mug_points: np.ndarray) -> np.ndarray:
-    """Mug pose in the world: random placement near the table centre, resting on z = 0."""
+def object_pose(
+    rng: np.random.Generator, rotation: str, mug_points: np.ndarray, clearance: float = 0.0
+) -> np.ndarray:
+    """Mug pose in the world: random placement near the table centre, its lowest point
+    ``clearance`` above the table top (z = 0)."""
     if rotation == "z90":
         R = Rotation.from_euler("z", rng.uniform(0, np.pi / 2)).as_matrix()
     elif rotation == "so3":
@@ -51,7 +57,7 @@ def object_pose(rng: np.random.Generator, rotation: str, mug_points: np.ndarray)
     T = np.eye(4)
     T[:3, :3] = R
     T[:2, 3] = rng.uniform(-0.04, 0.04, size=2)
-    T[2, 3] = -(mug_points @ R.T)[:, 2].min()  # lowest point touches the table
+    T[2, 3] = clearance - (mug_points @ R.T)[:, 2].min()
     return T
 
 
@@ -61,12 +67,13 @@ def synthetic_demo(
     mug: MugParams = TRAIN_MUGS["blue"],
     num_points: int = 2048,
     table_half_size: float = 0.12,
+    clearance: float = 0.0,
 ) -> Demo:
     """One scene: ``num_points`` farthest-point samples of the mug and the table top (twice
     the CPU preset's budget, so that training can draw a new sample of it every step)."""
     rng = np.random.default_rng(seed)
     mug_xyz, mug_rgb = mug_surface(mug, n=3 * num_points, seed=seed)
-    T = object_pose(rng, rotation, mug_xyz)
+    T = object_pose(rng, rotation, mug_xyz, clearance)
     mug_xyz = mug_xyz @ T[:3, :3].T + T[:3, 3]
     table_xyz = np.zeros((3 * num_points, 3))
     table_xyz[:, :2] = rng.uniform(-table_half_size, table_half_size, size=(3 * num_points, 2))
@@ -85,7 +92,11 @@ def synthetic_demo(
 
 
 def write_synthetic_demos(
-    out_dir: str | Path, seeds: Iterable[int], rotation: str = "z90", num_points: int = 2048
+    out_dir: str | Path,
+    seeds: Iterable[int],
+    rotation: str = "z90",
+    num_points: int = 2048,
+    clearance: float = 0.0,
 ) -> list[Path]:
     """Write one demo file per seed into ``out_dir`` (skipping files already there)."""
     out_dir = Path(out_dir)
@@ -93,6 +104,7 @@ def write_synthetic_demos(
     for seed in tqdm(list(seeds), desc=f"synthetic demos ({rotation})", leave=False):
         path = out_dir / demo_filename(seed)
         if not path.exists():
-            write_demo(path, synthetic_demo(seed, rotation, num_points=num_points))
+            demo = synthetic_demo(seed, rotation, num_points=num_points, clearance=clearance)
+            write_demo(path, demo)
         paths.append(path)
     return paths
