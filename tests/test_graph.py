@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from riemann.nn import graph as graph_module
-from riemann.nn.graph import radius_graph_kdtree, radius_graph_torch
+from riemann.nn.graph import Graph, radius_graph_kdtree, radius_graph_torch
 
 
 def edge_set(src, dst):
@@ -49,3 +49,19 @@ def test_torch_cluster_agrees_with_kdtree(generator):  # pragma: no cover - opti
     a = graph_module._radius_graph_cluster(pos, 0.05, 12, batch)
     b = radius_graph_kdtree(pos, 0.05, 12, batch)
     assert edge_set(*a) == edge_set(*b)
+
+
+def test_edges_are_sorted_by_destination_and_runs_cover_them(generator):
+    pos = torch.rand(300, 3, generator=generator, dtype=torch.float64) * 0.3
+    src, dst = radius_graph_kdtree(pos, 0.05, 12)
+    shuffle = torch.randperm(len(src), generator=generator)
+    graph = Graph.from_edges(pos, src[shuffle], dst[shuffle])
+    assert (graph.dst[1:] >= graph.dst[:-1]).all()
+    assert edge_set(graph.src, graph.dst) == edge_set(src, dst)
+    runs = graph.node_chunks(100)
+    assert runs[0][:3:2] == (0, 0) and runs[-1][1::2] == (300, len(src))
+    for (n0, n1, e0, e1), following in zip(runs, runs[1:] + [None], strict=True):
+        assert ((graph.dst[e0:e1] >= n0) & (graph.dst[e0:e1] < n1)).all()  # whole nodes
+        assert e1 - e0 <= 100 + 12  # about the requested size: at most one node over
+        if following is not None:
+            assert following[0] == n1 and following[2] == e1

@@ -7,7 +7,8 @@ import torch
 from e3nn import o3
 
 from riemann.model import RiEMannPolicy
-from riemann.nn import BackboneConfig, build_backbone
+from riemann.nn import BackboneConfig, build_backbone, so2
+from riemann.nn.graph import radius_graph
 from riemann.nn.so2 import SO2AttentionLayer, coefficient_index, set_recompute
 from riemann.nn.wigner import (
     edge_frame_wigner,
@@ -161,6 +162,26 @@ def test_recompute_gives_the_same_gradients():
         net(pos, feats).square().sum().backward()
         grads.append([p.grad.clone() for p in net.parameters() if p.grad is not None])
     assert all(torch.allclose(a, b, atol=1e-12) for a, b in zip(*grads, strict=True))
+
+
+@pytest.mark.parametrize("recompute", [False, True])
+def test_runs_of_nodes_give_the_same_outputs_and_gradients(monkeypatch, recompute):
+    config = BackboneConfig(layers=2, max_degree=2, channels=4, radius=0.4, max_neighbors=8,
+                            recompute=recompute)
+    net = build_backbone("so2", "4x0e", "1x0e + 1x1e", config).double()
+    pos, feats = torch.rand(60, 3), torch.randn(60, 4)
+    results = []
+    for edges_per_chunk in (10**6, 37):  # one run, then runs of about 37 edges
+        monkeypatch.setattr(so2, "EDGES_PER_CHUNK", edges_per_chunk)
+        net.zero_grad()
+        out = net(pos, feats)
+        out.square().sum().backward()
+        results.append([out.detach()] + [p.grad.clone() for p in net.parameters()
+                                         if p.grad is not None])
+    graph = radius_graph(pos, config.radius, config.max_neighbors)
+    assert len(graph.node_chunks(37)) > 5
+    for a, b in zip(*results, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12)
 
 
 def test_so2_layer_rejects_other_irreps():

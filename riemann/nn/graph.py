@@ -22,18 +22,37 @@ except ImportError:  # pragma: no cover - depends on the machine
 
 @dataclass
 class Graph:
-    """Directed edges ``src -> dst`` (messages flow from a neighbour to the centre point)."""
+    """Directed edges ``src -> dst`` (messages flow from a neighbour to the centre point),
+    sorted by ``dst``: each node's incoming edges are one contiguous run."""
 
     src: torch.Tensor  # (E,) long
-    dst: torch.Tensor  # (E,) long
+    dst: torch.Tensor  # (E,) long, non-decreasing
     vec: torch.Tensor  # (E, 3) pos[src] - pos[dst]
     length: torch.Tensor  # (E,)
     num_nodes: int
 
     @classmethod
     def from_edges(cls, pos: torch.Tensor, src: torch.Tensor, dst: torch.Tensor) -> Graph:
+        if dst.numel() > 1 and not bool((dst[1:] >= dst[:-1]).all()):
+            order = torch.argsort(dst, stable=True)
+            src, dst = src[order], dst[order]
         vec = pos[src] - pos[dst]
         return cls(src, dst, vec, vec.norm(dim=-1), pos.shape[0])
+
+    def node_chunks(self, edges_per_chunk: int) -> list[tuple[int, int, int, int]]:
+        """Split the nodes into runs of about ``edges_per_chunk`` incoming edges.
+
+        Returns ``(first node, end node, first edge, end edge)`` per run. A run holds every
+        edge into its nodes, so a softmax over each node's neighbours stays exact when the
+        per-edge work is done one run at a time (small enough to stay in cache).
+        """
+        nodes = torch.arange(self.num_nodes + 1, device=self.dst.device)
+        ptr = torch.searchsorted(self.dst, nodes)  # ptr[n]: first edge into node n
+        run = torch.div(ptr[:-1], edges_per_chunk, rounding_mode="floor")
+        starts = torch.nonzero(torch.diff(run, prepend=run[:1] - 1)).flatten()
+        bounds = torch.cat([starts, nodes[-1:]]).tolist()
+        edges = ptr[bounds].tolist()
+        return [(bounds[i], bounds[i + 1], edges[i], edges[i + 1]) for i in range(len(starts))]
 
 
 def _check(pos: torch.Tensor, batch: torch.Tensor | None) -> torch.Tensor:

@@ -45,6 +45,10 @@ from riemann.nn.layers import (
 )
 from riemann.nn.wigner import edge_rotation, order_major_layout
 
+# Edges per run of the per-edge work: a run's intermediates (about 2 kB per edge at
+# degree 4, 8 channels) then fit in cache; ``python -m riemann.bench`` measures the choice.
+EDGES_PER_CHUNK = 8192
+
 
 def coefficient_index(channels: int, lmax: int) -> torch.Tensor:
     """Permutation from e3nn layout (degree blocks of (C, 2l+1)) to (K, C) layout: (K*C,)."""
@@ -151,45 +155,65 @@ class SO2AttentionLayer(nn.Module):
         )
 
     def attend(
-        self, x: torch.Tensor, q: torch.Tensor, graph: Graph, rotation: torch.Tensor,
-        emb: torch.Tensor, envelope: torch.Tensor,
+        self, x: torch.Tensor, q: torch.Tensor, src: torch.Tensor, dst: torch.Tensor,
+        rotation: torch.Tensor, emb: torch.Tensor, envelope: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The per-edge work: messages, attention and the neighbour sum.
+        """The per-edge work for the nodes of ``q``: messages, attention, neighbour sums.
 
-        ``x`` (N, K_in, C) node features, ``q`` (N, K, H, C/H) queries, both channels
-        last; ``rotation`` (E, K, K). Returns the attention-weighted sums of the messages
-        (N, K * C) and of the gate scalars (N, G). Tensors only, so ``torch.compile`` can
-        take it alone (e3nn's irreps objects break dynamo's guards).
+        ``x`` (N_src, K_in, C) source features and ``q`` (N, K, H, C/H) queries of the
+        ``N`` destination nodes, channels last; ``src`` indexes ``x``, ``dst`` indexes
+        ``q`` and holds every edge into those nodes; ``rotation`` (E, K, K). Returns the
+        attention-weighted sums of the messages (N, K * C) and of the gate scalars
+        (N, G). Tensors only, so ``torch.compile`` can take it alone (e3nn's irreps
+        objects break dynamo's guards).
         """
-        N, C, H = graph.num_nodes, self.channels, self.heads
-        x = x[graph.src]
+        N, C, H = q.shape[0], self.channels, self.heads
+        x = x[src]
         if self.l_in:
             x = torch.bmm(rotation, x)  # edge frame, order-major
         gates, y = self.conv(x, emb)
         # Back to the global frame: R^T y (only the m = 0 rows exist for scalar inputs).
         msg = torch.bmm(rotation[:, : y.shape[1]].transpose(1, 2), y)
         msg = msg.view(-1, q.shape[1], H, C // H)
-        logits = (q[graph.dst] * msg).sum((1, 3))
-        alpha = neighbour_softmax(logits * self.logit_scale, envelope, graph.dst, N)
+        logits = (q[dst] * msg).sum((1, 3))
+        alpha = neighbour_softmax(logits * self.logit_scale, envelope, dst, N)
         weighted = (msg * alpha[:, None, :, None]).flatten(1)
         gates = (gates.view(-1, H, self.num_gates // H) * alpha[:, :, None]).flatten(1)
-        total = weighted.new_zeros(N, weighted.shape[1]).index_add_(0, graph.dst, weighted)
-        return total, gates.new_zeros(N, self.num_gates).index_add_(0, graph.dst, gates)
+        total = weighted.new_zeros(N, weighted.shape[1]).index_add_(0, dst, weighted)
+        return total, gates.new_zeros(N, self.num_gates).index_add_(0, dst, gates)
+
+    def attend_in_chunks(
+        self, x: torch.Tensor, q: torch.Tensor, graph: Graph, rotation: torch.Tensor,
+        emb: torch.Tensor, envelope: torch.Tensor, chunks: list[tuple[int, int, int, int]],
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`attend` one run of nodes at a time (:meth:`Graph.node_chunks`): the
+        per-edge intermediates of a run stay in cache instead of streaming through memory,
+        and with ``recompute`` only one run's are held at a time in the backward pass."""
+        recompute = self.recompute and torch.is_grad_enabled()
+        totals, gate_totals = [], []
+        for n0, n1, e0, e1 in chunks:
+            args = (x, q[n0:n1], graph.src[e0:e1], graph.dst[e0:e1] - n0,
+                    rotation[e0:e1], emb[e0:e1], envelope[e0:e1])
+            if recompute:
+                total, gates = checkpoint(self.attend, *args, use_reentrant=False)
+            else:
+                total, gates = self.attend(*args)
+            totals.append(total)
+            gate_totals.append(gates)
+        return torch.cat(totals), torch.cat(gate_totals)
 
     def forward(
         self, h: torch.Tensor, graph: Graph, rotation: torch.Tensor, emb: torch.Tensor,
-        envelope: torch.Tensor,
+        envelope: torch.Tensor, chunks: list[tuple[int, int, int, int]] | None = None,
     ) -> torch.Tensor:
-        """``h`` (N, irreps_node.dim) -> (N, hidden.dim); ``rotation`` (E, K, K) per edge."""
+        """``h`` (N, irreps_node.dim) -> (N, hidden.dim); ``rotation`` (E, K, K) per edge;
+        ``chunks`` from ``graph.node_chunks`` (computed here when not given)."""
         N, C, H = graph.num_nodes, self.channels, self.heads
+        if chunks is None:
+            chunks = graph.node_chunks(EDGES_PER_CHUNK)
         x = h.index_select(1, self.to_coefficients[: h.shape[1]]).view(N, -1, C)
         q = self.query(h).index_select(1, self.to_coefficients).view(N, -1, H, C // H)
-        if self.recompute and torch.is_grad_enabled():
-            total, total_gates = checkpoint(
-                self.attend, x, q, graph, rotation, emb, envelope, use_reentrant=False
-            )
-        else:
-            total, total_gates = self.attend(x, q, graph, rotation, emb, envelope)
+        total, total_gates = self.attend_in_chunks(x, q, graph, rotation, emb, envelope, chunks)
         coeffs = total.index_select(1, self.from_coefficients)  # e3nn layout of hidden
         summed = torch.cat([coeffs[:, :C], total_gates, coeffs[:, C:]], -1)  # pre-gate layout
         out = self.gate(self.norm(self.value(summed) + self.self_interaction(h)))
@@ -205,9 +229,10 @@ class SO2Backbone(LayerStack):
     def forward_graph(self, features: torch.Tensor, graph: Graph) -> torch.Tensor:
         rotation = edge_rotation(graph.vec, self.config.max_degree)
         emb, envelope = self.radial_embedding(graph.length)
+        chunks = graph.node_chunks(EDGES_PER_CHUNK)
         h = self.embed(features)
         for layer in self.layers:
-            h = layer(h, graph, rotation, emb, envelope)
+            h = layer(h, graph, rotation, emb, envelope, chunks)
         return self.readout(h)
 
 
