@@ -9,7 +9,8 @@ ratio is side by side):
 3. the whole policy's ``predict`` (pre-processing included) on a raw 8192-point scene
    at the paper and the CPU presets, and paper-preset training memory at batch size 4;
 4. the other costs: crop, voxel grid, farthest-point sampling, radius graph, ROI crop,
-   edge rotations, the allocator setting, ``torch.compile`` of the so2 layer.
+   edge rotations, the allocator setting, ``torch.compile`` of the so2 layer, and the
+   size of the runs the so2 layers split their per-edge work into.
 
 Peak memory is the peak resident set of a fresh subprocess (default allocator) above
 its resident set just before the measured call. Configurations whose forward pass
@@ -45,7 +46,7 @@ from riemann.data.batch import as_point_batch
 from riemann.data.pointcloud import crop_to_cube, farthest_point_indices, voxel_downsample
 from riemann.data.synthetic import synthetic_demo
 from riemann.model import RiEMannPolicy, policy_loss
-from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_graph
+from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_graph, so2
 from riemann.nn.layers import RadialEmbedding
 from riemann.nn.so2 import SO2AttentionLayer, set_recompute
 from riemann.nn.tp import AttentionLayer
@@ -467,6 +468,32 @@ def bench_compile(report: Report, args) -> None:
                  [[t["eager"].text(), t["compiled"].text(), f"{compile_s:.1f}"]])
 
 
+def bench_chunks(report: Report, args) -> None:
+    """The so2 saliency network's forward by edges per run (``so2.EDGES_PER_CHUNK``)."""
+    preset = "paper" if "paper" in args.presets else args.presets[0]
+    policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
+    xyz, rgb, _ = scene(args.scene_points, spacing=None)
+    cloud = [torch.as_tensor(a, dtype=torch.float32) for a in policy.preprocess(xyz, rgb)]
+    points = as_point_batch([cloud[0]], [cloud[1]])
+    edges = policy.saliency.build_graph(points.xyz, points.batch).src.numel()
+    report.add(f"## so2 saliency network ({preset} preset, {edges} edges), forward, by edges "
+               "per run of the per-edge work (ms, runs interleaved)", "")
+    default = so2.EDGES_PER_CHUNK
+
+    def forward(size: int) -> None:
+        so2.EDGES_PER_CHUNK = size
+        with torch.no_grad():
+            policy.saliency(points.xyz, points.features(torch.float32), points.batch)
+
+    sizes = [2048, 4096, 8192, 16384, edges]
+    try:
+        t = _interleaved({str(n): lambda n=n: forward(n) for n in sizes}, args.repeats)
+    finally:
+        so2.EDGES_PER_CHUNK = default
+    names = [f"{n}{' (default)' if n == default else ''}" for n in sizes[:-1]] + ["one run"]
+    report.table(names, [[t[str(n)].text() for n in sizes]])
+
+
 def bench_allocator(report: Report, args) -> None:
     """The so2 paper-preset inference with and without :func:`keep_freed_memory`."""
     code = (
@@ -501,6 +528,7 @@ SECTIONS = {
     "networks": bench_networks,
     "allocator": bench_allocator,
     "compile": bench_compile,
+    "chunks": bench_chunks,
 }
 
 
@@ -539,7 +567,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args.memory = full
     if args.quick:
         args.repeats, args.budget = min(args.repeats, 2), min(args.budget, 10.0)
-    default = list(SECTIONS) if full else ["layer", "policy", "other", "networks"]
+    default = list(SECTIONS) if full else ["layer", "policy", "other", "networks", "chunks"]
     if not args.memory and "training" in (args.sections or ""):
         p.error("the training section measures memory: not with --quick")
     args.sections = args.sections.split(",") if args.sections else default
