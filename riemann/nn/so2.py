@@ -27,6 +27,7 @@ import math
 import torch
 from e3nn import o3
 from torch import nn
+from torch.nn import functional as F
 from torch.utils.checkpoint import checkpoint
 
 from riemann.nn.backbone import (
@@ -42,7 +43,7 @@ from riemann.nn.layers import (
     neighbour_softmax,
     radial_mlp,
 )
-from riemann.nn.wigner import edge_rotation
+from riemann.nn.wigner import edge_rotation, order_major_layout
 
 # Edges per run of the per-edge work: a run's intermediates (about 2 kB per edge at
 # degree 4, 8 channels) then fit in cache; ``python -m riemann.bench`` measures the choice.
@@ -87,20 +88,23 @@ class SO2Convolution(nn.Module):
             n_in, n_out = counts[m] * C, (lmax - m + 1) * C
             self.w_re.append(nn.Parameter(torch.randn(n_out, n_in) / math.sqrt(2 * n_in)))
             self.w_im.append(nn.Parameter(torch.randn(n_out, n_in) / math.sqrt(2 * n_in)))
-        # One radial weight per (m >= 0, l, channel), in order-major order: +-m share it.
-        self.radial_chunks = [n * C for n in counts]
-        self.radial = radial_mlp(config.radial_basis, config.radial_hidden, sum(counts) * C)
+        # Radial weight of each input entry (order-major row, channel): +-m share one.
+        layout = order_major_layout(l_in)
+        tied = {lm: r for r, lm in enumerate(lm for lm in layout if lm[1] >= 0)}
+        share = [tied[l, abs(m)] * C + c for (l, m) in layout for c in range(C)]
+        self.register_buffer("radial_index", torch.tensor(share), persistent=False)
+        self.radial = radial_mlp(config.radial_basis, config.radial_hidden, len(tied) * C)
+
+    def radial_weights(self, emb: torch.Tensor) -> torch.Tensor:
+        """(E, K_in * C) per-entry radial scales; the last layer's rows are tied for +-m."""
+        last = self.radial[-1]
+        hidden = self.radial[:-1](emb)
+        return F.linear(hidden, last.weight[self.radial_index], last.bias[self.radial_index])
 
     def forward(self, x: torch.Tensor, emb: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``x`` (E, K_in, C) in the edge frame, ``emb`` (E, radial_basis) -> (gates, message)."""
         E, C = x.shape[0], self.channels
-        radial = self.radial(emb).split(self.radial_chunks, -1)
-        xs = x.reshape(E, -1).split(self.chunks, -1)
-        # Order m > 0: the -m rows and the +m rows take the same radial weights.
-        xs = [xs[0] * radial[0]] + [
-            (xm.view(E, 2, -1) * rm[:, None]).view(E, -1)
-            for xm, rm in zip(xs[1:], radial[1:], strict=True)
-        ]
+        xs = (x.reshape(E, -1) * self.radial_weights(emb)).split(self.chunks, -1)
         y0 = xs[0] @ self.w0.T
         gates, ys = y0[:, : self.gates], [y0[:, self.gates :]]
         for m in range(1, self.l_in + 1):
