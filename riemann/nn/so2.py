@@ -46,8 +46,9 @@ from riemann.nn.layers import (
 from riemann.nn.wigner import edge_rotation, order_major_layout
 
 # Edges per run of the per-edge work: a run's intermediates (about 2 kB per edge at
-# degree 4, 8 channels) then fit in cache; ``python -m riemann.bench`` measures the choice.
-EDGES_PER_CHUNK = 8192
+# degree 4, 8 channels) then stay in cache;
+# ``python -m riemann.bench --sections chunks`` measures the choice.
+EDGES_PER_CHUNK = 4096
 
 
 def coefficient_index(channels: int, lmax: int) -> torch.Tensor:
@@ -95,23 +96,31 @@ class SO2Convolution(nn.Module):
         self.register_buffer("radial_index", torch.tensor(share), persistent=False)
         self.radial = radial_mlp(config.radial_basis, config.radial_hidden, len(tied) * C)
 
-    def radial_weights(self, emb: torch.Tensor) -> torch.Tensor:
-        """(E, K_in * C) per-entry radial scales; the last layer's rows are tied for +-m."""
+    def maps(self) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
+        """What every run of edges shares, built once per layer call: the radial MLP's last
+        layer with one row per input entry (rows tied for +-m), and each order's block
+        matrix ``[[W1, -W2], [W2, W1]]``."""
         last = self.radial[-1]
-        hidden = self.radial[:-1](emb)
-        return F.linear(hidden, last.weight[self.radial_index], last.bias[self.radial_index])
+        blocks = [
+            torch.cat([torch.cat([re, -im], 1), torch.cat([im, re], 1)], 0)
+            for re, im in zip(self.w_re, self.w_im, strict=True)
+        ]
+        return last.weight[self.radial_index], last.bias[self.radial_index], blocks
 
-    def forward(self, x: torch.Tensor, emb: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``x`` (E, K_in, C) in the edge frame, ``emb`` (E, radial_basis) -> (gates, message)."""
+    def forward(
+        self, x: torch.Tensor, emb: torch.Tensor,
+        maps: tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]],
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``x`` (E, K_in, C) in the edge frame, ``emb`` (E, radial_basis), ``maps`` from
+        :meth:`maps` -> (gates, message)."""
         E, C = x.shape[0], self.channels
-        xs = (x.reshape(E, -1) * self.radial_weights(emb)).split(self.chunks, -1)
+        radial_weight, radial_bias, blocks = maps
+        scale = F.linear(self.radial[:-1](emb), radial_weight, radial_bias)  # (E, K_in * C)
+        xs = (x.reshape(E, -1) * scale).split(self.chunks, -1)
         y0 = xs[0] @ self.w0.T
         gates, ys = y0[:, : self.gates], [y0[:, self.gates :]]
-        for m in range(1, self.l_in + 1):
-            # [y_-, y_+] = [x_-, x_+] @ [[W1, W2], [-W2, W1]]^T, i.e. (W1 + iW2)(x_- + ix_+).
-            re, im = self.w_re[m - 1], self.w_im[m - 1]
-            w = torch.cat([torch.cat([re, -im], 1), torch.cat([im, re], 1)], 0)
-            ys.append(xs[m] @ w.T)
+        # [y_-, y_+] = [x_-, x_+] @ [[W1, W2], [-W2, W1]]^T, i.e. (W1 + iW2)(x_- + ix_+).
+        ys += [xm @ w.T for xm, w in zip(xs[1:], blocks, strict=True)]
         return gates, torch.cat(ys, -1).view(E, -1, C)
 
 
@@ -157,21 +166,23 @@ class SO2AttentionLayer(nn.Module):
     def attend(
         self, x: torch.Tensor, q: torch.Tensor, src: torch.Tensor, dst: torch.Tensor,
         rotation: torch.Tensor, emb: torch.Tensor, envelope: torch.Tensor,
+        maps: tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]],
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The per-edge work for the nodes of ``q``: messages, attention, neighbour sums.
 
         ``x`` (N_src, K_in, C) source features and ``q`` (N, K, H, C/H) queries of the
         ``N`` destination nodes, channels last; ``src`` indexes ``x``, ``dst`` indexes
-        ``q`` and holds every edge into those nodes; ``rotation`` (E, K, K). Returns the
-        attention-weighted sums of the messages (N, K * C) and of the gate scalars
-        (N, G). Tensors only, so ``torch.compile`` can take it alone (e3nn's irreps
-        objects break dynamo's guards).
+        ``q`` and holds every edge into those nodes; ``rotation`` (E, K, K) per edge
+        (:func:`~riemann.nn.wigner.edge_rotation`); ``maps`` from
+        :meth:`SO2Convolution.maps`. Returns the attention-weighted sums of the messages
+        (N, K * C) and of the gate scalars (N, G). Tensors only, so ``torch.compile`` can
+        take it alone (e3nn's irreps objects break dynamo's guards).
         """
         N, C, H = q.shape[0], self.channels, self.heads
         x = x[src]
         if self.l_in:
             x = torch.bmm(rotation, x)  # edge frame, order-major
-        gates, y = self.conv(x, emb)
+        gates, y = self.conv(x, emb, maps)
         # Back to the global frame: R^T y (only the m = 0 rows exist for scalar inputs).
         msg = torch.bmm(rotation[:, : y.shape[1]].transpose(1, 2), y)
         msg = msg.view(-1, q.shape[1], H, C // H)
@@ -190,10 +201,11 @@ class SO2AttentionLayer(nn.Module):
         per-edge intermediates of a run stay in cache instead of streaming through memory,
         and with ``recompute`` only one run's are held at a time in the backward pass."""
         recompute = self.recompute and torch.is_grad_enabled()
+        maps = self.conv.maps()
         totals, gate_totals = [], []
         for n0, n1, e0, e1 in chunks:
             args = (x, q[n0:n1], graph.src[e0:e1], graph.dst[e0:e1] - n0,
-                    rotation[e0:e1], emb[e0:e1], envelope[e0:e1])
+                    rotation[e0:e1], emb[e0:e1], envelope[e0:e1], maps)
             if recompute:
                 total, gates = checkpoint(self.attend, *args, use_reentrant=False)
             else:
