@@ -193,7 +193,10 @@ def heatmap_divergence(out: PolicyOutput, target: torch.Tensor, sigma: float) ->
 
     Every point gets a label (near the target or not) instead of one gradient through
     the weighted mean, which only tells the far points to weigh less all together.
-    Distances only: the term is invariant, so it keeps the policy equivariant.
+    Distances only: the term is invariant, so it keeps the policy equivariant. Measured
+    on the synthetic learning test (weight 0.01, sigma 1 cm): phi's held-out error in the
+    training distribution halves (2.2 to 1.1 cm), but on 3D rotations it doubles (2.6 to
+    5.4 cm): the sharper map leans on the scene's context. So it is off by default.
     """
     points = out.points
     d2 = (points.xyz - target[points.batch]).pow(2).sum(-1)
