@@ -48,7 +48,7 @@ from riemann.nn.wigner import edge_rotation, order_major_layout
 # Edges per run of the per-edge work: a run's intermediates (about 2 kB per edge at
 # degree 4, 8 channels) then stay in cache;
 # ``python -m riemann.bench --sections chunks`` measures the choice.
-EDGES_PER_CHUNK = 4096
+EDGES_PER_CHUNK = 2048
 
 
 def coefficient_index(channels: int, lmax: int) -> torch.Tensor:
