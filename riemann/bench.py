@@ -485,13 +485,13 @@ def bench_chunks(report: Report, args) -> None:
         with torch.no_grad():
             policy.saliency(points.xyz, points.features(torch.float32), points.batch)
 
-    sizes = [2048, 4096, 8192, 16384, edges]
+    sizes = {f"{n}{' (default)' if n == default else ''}": n for n in (2048, 4096, 8192, 16384)}
+    sizes["one run"] = edges
     try:
-        t = _interleaved({str(n): lambda n=n: forward(n) for n in sizes}, args.repeats)
+        t = _interleaved({k: lambda n=n: forward(n) for k, n in sizes.items()}, args.repeats)
     finally:
         so2.EDGES_PER_CHUNK = default
-    names = [f"{n}{' (default)' if n == default else ''}" for n in sizes[:-1]] + ["one run"]
-    report.table(names, [[t[str(n)].text() for n in sizes]])
+    report.table(list(sizes), [[t[k].text() for k in sizes]])
 
 
 def bench_allocator(report: Report, args) -> None:

@@ -57,9 +57,14 @@ def segment_logsumexp(x: torch.Tensor, segment: torch.Tensor, count: int) -> tor
     return peak + segment_sum((x - peak[segment]).exp(), segment, count).log()
 
 
+def segment_log_softmax(x: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
+    """Log-softmax of ``x`` (M,) within each segment (cloud) given by ``segment`` (M,)."""
+    return x - segment_logsumexp(x, segment, count)[segment]
+
+
 def segment_softmax(logits: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
     """Softmax of ``logits`` (M,) within each segment (cloud) given by ``segment`` (M,)."""
-    return (logits - segment_logsumexp(logits, segment, count)[segment]).exp()
+    return segment_log_softmax(logits, segment, count).exp()
 
 
 def segment_sum(values: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
@@ -198,14 +203,11 @@ def heatmap_divergence(out: PolicyOutput, target: torch.Tensor, sigma: float) ->
     training distribution halves (2.2 to 1.1 cm), but on 3D rotations it doubles (2.6 to
     5.4 cm): the sharper map leans on the scene's context. So it is off by default.
     """
-    points = out.points
-    d2 = (points.xyz - target[points.batch]).pow(2).sum(-1)
-    log_q = -d2 / (2 * sigma**2)
-    log_q = log_q - segment_logsumexp(log_q, points.batch, points.num_clouds)[points.batch]
-    logits = out.saliency_logits
-    log_p = logits - segment_logsumexp(logits, points.batch, points.num_clouds)[points.batch]
-    kl = segment_sum(log_q.exp() * (log_q - log_p), points.batch, points.num_clouds)
-    return kl.mean()
+    batch, B = out.points.batch, out.points.num_clouds
+    d2 = (out.points.xyz - target[batch]).pow(2).sum(-1)
+    log_q = segment_log_softmax(-d2 / (2 * sigma**2), batch, B)
+    log_p = segment_log_softmax(out.saliency_logits, batch, B)
+    return segment_sum(log_q.exp() * (log_q - log_p), batch, B).mean()
 
 
 def policy_loss(

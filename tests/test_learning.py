@@ -7,13 +7,15 @@ the rim grasp is inside the table and the table's points change the rim's own ge
 which no rigid motion of a training scene contains. Slow: minutes on a 2-core CPU.
 Seeds: training 0..9, validation 10..14, tests 1000..1019 (z90) and 2000..2019 (so3).
 ``RIEMANN_LEARNING_EPOCHS`` sets the epochs, ``RIEMANN_LEARNING_OUT`` a folder for the
-summary JSON and figure of each backbone.
+summary JSON and figure of each backbone, ``RIEMANN_LEARNING_ARGS`` extra ``riemann.fit``
+arguments (a variant of the recipe, e.g. ``--model.heatmap_weight=0.01``).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shlex
 import time
 from pathlib import Path
 
@@ -26,6 +28,7 @@ from riemann.fit import main
 from riemann.model import RiEMannPolicy
 
 EPOCHS = int(os.environ.get("RIEMANN_LEARNING_EPOCHS", "90"))
+EXTRA_ARGS = shlex.split(os.environ.get("RIEMANN_LEARNING_ARGS", ""))
 CLEARANCE = 0.05  # metres between the so3 mug and the table: room for the fingers
 
 
@@ -55,7 +58,7 @@ def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path, backbone):
         "--data.batch_size=1",
         f'--model.model_overrides={{"backbone": "{backbone}"}}',
         "--model.lr_saliency=5e-3", "--model.lr_translation=5e-3", "--model.lr_orientation=5e-3",
-        f"--model.lr_step_epochs={EPOCHS // 2}",
+        f"--model.lr_step_epochs={EPOCHS // 2}", *EXTRA_ARGS,
     ])
     minutes = (time.perf_counter() - start) / 60
     policy = RiEMannPolicy.load(out / "ckpt" / "best.ckpt")

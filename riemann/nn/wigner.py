@@ -158,19 +158,14 @@ def _rotation_scatter_index(lmax: int) -> torch.Tensor:
     return torch.tensor(index)
 
 
-def expand_rotation(packed: torch.Tensor, lmax: int) -> torch.Tensor:
-    """The dense per-edge rotation into the edge frame from :func:`packed_wigner`'s blocks,
-    in order-major layout: (E, K, K), K = (lmax+1)^2.
+def edge_rotation(vec: torch.Tensor, lmax: int) -> torch.Tensor:
+    """Per-edge rotation into the edge frame, in order-major layout: (E, K, K), K = (lmax+1)^2.
 
     ``R @ x`` maps coefficients ``x`` (E, K, C), degree-major (e3nn order within a degree),
     to the edge frame in :func:`order_major_layout` order; ``R^T @ y`` maps back.
     """
     K = (lmax + 1) ** 2
-    index = _rotation_scatter_index(lmax).to(packed.device)
-    rotation = packed.new_zeros(packed.shape[0], K * K).index_copy_(1, index, packed)
+    packed = packed_wigner(vec, lmax)
+    index = _rotation_scatter_index(lmax).to(vec.device)
+    rotation = packed.new_zeros(vec.shape[0], K * K).index_copy_(1, index, packed)
     return rotation.view(-1, K, K)
-
-
-def edge_rotation(vec: torch.Tensor, lmax: int) -> torch.Tensor:
-    """:func:`expand_rotation` of the edge vectors ``vec`` (E, 3): (E, K, K)."""
-    return expand_rotation(packed_wigner(vec, lmax), lmax)
