@@ -2,8 +2,8 @@
 
 The YAML's top-level keys are ``saliency``, ``translation``, ``orientation`` (each a
 :class:`~riemann.nn.BackboneConfig`), ``r1``, ``r2``, ``backbone``, ``direction`` and the
-optional ``offset``, ``min_roi_points`` and ``preprocess``. Unknown keys are errors, so a
-typo never silently falls back to a default.
+optional ``offset``, ``orientation_roi``, ``min_roi_points`` and ``preprocess``. Unknown
+keys are errors, so a typo never silently falls back to a default.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import yaml
 
 from riemann.nn.backbone import BackboneConfig
 
+ORIENTATION_ROIS = ("saliency", "translation")
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 
@@ -43,12 +44,17 @@ class PolicyConfig:
     backbone: str = "tp"
     direction: bool = False
     offset: bool = False
+    orientation_roi: str = "saliency"  # centre of psi2's ROI at inference: see model.py
     min_roi_points: int = 16
     preprocess: PreprocessConfig = field(default_factory=PreprocessConfig)
 
     def __post_init__(self) -> None:
         if not 0 < self.r2 <= self.r1:
             raise ValueError(f"need 0 < r2 <= r1, got r1={self.r1}, r2={self.r2}")
+        if self.orientation_roi not in ORIENTATION_ROIS:
+            raise ValueError(
+                f"orientation_roi must be one of {ORIENTATION_ROIS}, got {self.orientation_roi!r}"
+            )
         if self.min_roi_points < 1:
             raise ValueError(f"min_roi_points must be >= 1, got {self.min_roi_points}")
 

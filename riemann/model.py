@@ -7,6 +7,12 @@ type-1 offset field pooled with the same weights), and ``psi2`` gives three type
 (a fourth for the articulated direction) that are mean-pooled within ``r2`` of the
 translation, normalised and orthogonalised by IMGS into a proper rotation.
 
+``orientation_roi: translation`` departs from the paper at inference: psi2's ROI is
+centred on psi1's translation instead of phi's point. In training both ROIs are centred on
+the target, so psi2 learns from ROIs centred within psi1's error (0.2-0.3 cm on the
+synthetic test), not phi's (2.2 cm): what psi2 sees at inference is then closer to what it
+learnt from (``results/learning/README.md``).
+
 Every step uses positions only through distances or softmax-weighted means, so the whole
 policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted pose moves by ``g``.
 """
@@ -42,7 +48,8 @@ class PolicyOutput:
     axes: torch.Tensor  # (B, 3, 3) normalised pooled axes as columns, before IMGS
     saliency_logits: torch.Tensor  # (M,) one per input point
     points: PointBatch  # the cloud phi saw
-    roi: PointBatch  # the region of interest the psi networks saw
+    roi: PointBatch  # the region of interest psi1 saw
+    orientation_roi: PointBatch  # the one psi2 saw: ``roi`` unless the ROIs are cascaded
 
     @property
     def pose(self) -> torch.Tensor:
@@ -71,6 +78,26 @@ def segment_sum(values: torch.Tensor, segment: torch.Tensor, count: int) -> torc
     """Sum of rows of ``values`` (M, ...) per segment -> (count, ...)."""
     out = torch.zeros((count, *values.shape[1:]), dtype=values.dtype, device=values.device)
     return out.index_add_(0, segment, values)
+
+
+def _pool_near(
+    vectors: torch.Tensor,
+    roi: PointBatch,
+    centre: torch.Tensor,
+    radius: float,
+    fallback: torch.Tensor | None,
+) -> torch.Tensor:
+    """Mean of ``vectors`` (M, V, 3) over the ROI points within ``radius`` of ``centre``
+    (B, 3), per cloud -> (B, V, 3). A cloud with no such point uses the ``fallback``
+    weights (M,) (psi1's, on psi1's ROI), or, without them, its uniform mean."""
+    B = roi.num_clouds
+    dtype = vectors.dtype
+    near = ((roi.xyz - centre[roi.batch]).norm(dim=-1) < radius).to(dtype)
+    count = segment_sum(near, roi.batch, B)[roi.batch]
+    if fallback is None:
+        fallback = 1 / segment_sum(torch.ones_like(near), roi.batch, B)[roi.batch]
+    weights = torch.where(count > 0, near / count.clamp_min(1), fallback)
+    return segment_sum(weights[:, None, None] * vectors, roi.batch, B)
 
 
 def _unit(v: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
@@ -143,23 +170,23 @@ class RiEMannPolicy(nn.Module):
         w_sal = segment_softmax(logits, points.batch, B)
         saliency_point = segment_sum(w_sal[:, None] * points.xyz, points.batch, B)
 
+        r1, min_points = self.config.r1, self.config.min_roi_points
         centre = saliency_point.detach() if roi_center is None else roi_center.to(dtype)
-        roi = points.region(centre, self.config.r1, self.config.min_roi_points)
-        feats = roi.features(dtype)
+        roi = points.region(centre, r1, min_points)
 
-        t_out = self.translation_net(roi.xyz, feats, roi.batch)
+        t_out = self.translation_net(roi.xyz, roi.features(dtype), roi.batch)
         w_t = segment_softmax(t_out[:, 0], roi.batch, B)
         target_points = roi.xyz + t_out[:, 1:4] if self.config.offset else roi.xyz
         translation = segment_sum(w_t[:, None] * target_points, roi.batch, B)
 
-        vectors = self.orientation(roi.xyz, feats, roi.batch).reshape(-1, self.num_vectors, 3)
+        o_roi, w_fallback = roi, w_t
+        if roi_center is None and self.config.orientation_roi == "translation":
+            o_roi = points.region(translation.detach(), r1, min_points)
+            w_fallback = None
+        vectors = self.orientation(o_roi.xyz, o_roi.features(dtype), o_roi.batch)
+        vectors = vectors.reshape(-1, self.num_vectors, 3)
         pool = translation if pool_center is None else pool_center.to(dtype)
-        near = ((roi.xyz - pool[roi.batch]).norm(dim=-1) < self.config.r2).to(dtype)
-        near_count = segment_sum(near, roi.batch, B)
-        # Mean over the points within r2 of the translation; psi1's weights if there are none.
-        count = near_count[roi.batch]
-        w_pool = torch.where(count > 0, near / count.clamp_min(1), w_t)
-        pooled = segment_sum(w_pool[:, None, None] * vectors, roi.batch, B)  # (B, V, 3)
+        pooled = _pool_near(vectors, o_roi, pool, self.config.r2, w_fallback)  # (B, V, 3)
 
         axes = _unit(pooled[:, :3]).transpose(-1, -2)  # columns are the axes
         return PolicyOutput(
@@ -171,6 +198,7 @@ class RiEMannPolicy(nn.Module):
             saliency_logits=logits,
             points=points,
             roi=roi,
+            orientation_roi=o_roi,
         )
 
     def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

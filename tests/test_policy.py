@@ -102,9 +102,33 @@ def test_config_errors_name_file_and_key(tmp_path):
     path.write_text("r1: fast\n")
     with pytest.raises(ValueError, match="model.yaml: r1 must be float"):
         PolicyConfig.from_yaml(path)
+    path.write_text("orientation_roi: phi\n")
+    with pytest.raises(ValueError, match="model.yaml: orientation_roi must be one of"):
+        PolicyConfig.from_yaml(path)
     path.write_text("saliency: {channels: 8, heads: 3}\n")
     with pytest.raises(ValueError, match="divisible by heads"):
         PolicyConfig.from_yaml(path)
+
+
+@pytest.mark.parametrize("orientation_roi", ["saliency", "translation"])
+def test_orientation_roi_is_centred_as_configured(orientation_roi):
+    torch.manual_seed(0)
+    policy = RiEMannPolicy.from_yaml("conf/model/cpu.yaml", {"orientation_roi": orientation_roi})
+    xyz, rgb = (torch.from_numpy(a)[None] for a in cloud(400))
+    r1 = policy.config.r1
+    with torch.no_grad():
+        out = policy(xyz, rgb)
+        given = policy(xyz, rgb, roi_center=xyz[:, 0])
+
+    def region(centre):  # the points within r1 of centre, as a set of rows
+        return {tuple(p) for p in xyz[0][(xyz[0] - centre).norm(dim=-1) < r1].tolist()}
+
+    centre = out.translation if orientation_roi == "translation" else out.saliency_point
+    assert {tuple(p) for p in out.roi.xyz.tolist()} == region(out.saliency_point[0])
+    assert {tuple(p) for p in out.orientation_roi.xyz.tolist()} == region(centre[0])
+    assert not torch.allclose(out.translation, out.saliency_point)  # the two centres differ
+    # A given ROI centre (training with the true ROI) is the centre of both ROIs.
+    assert given.orientation_roi is given.roi
 
 
 def test_overrides_are_merged():
