@@ -41,7 +41,7 @@ def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], n
     with torch.no_grad():
         full = policy(*cloud)
         true_roi = policy(*cloud, roi_center=t)
-        true_pool = policy(*cloud, roi_center=t, pool_center=t)
+        true_pool = policy(*cloud, roi_center=t, orientation_center=t, pool_center=t)
 
     def degrees(out) -> float:
         return float(rotation_angle(target[0, :3, :3], out.rotation[0])) * 180 / np.pi

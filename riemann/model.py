@@ -153,14 +153,17 @@ class RiEMannPolicy(nn.Module):
         mask: torch.Tensor | None = None,
         roi_center: torch.Tensor | None = None,
         pool_center: torch.Tensor | None = None,
+        orientation_center: torch.Tensor | None = None,
     ) -> PolicyOutput:
         """Run on the points exactly as given.
 
         ``xyz``, ``rgb``: (B, N, 3) tensors (with an optional (B, N) bool ``mask`` for
         padding) or lists of (N_i, 3). ``roi_center`` (B, 3) replaces the saliency point as
-        the ROI centre, ``pool_center`` (B, 3) the predicted translation as the centre of
-        the r2 pooling (both the ground-truth translation during training, so that each
-        network learns from correct inputs); None uses the predictions, as at inference.
+        the centre of psi1's ROI, ``orientation_center`` the centre of psi2's (psi1's
+        centre or, with ``orientation_roi: translation``, psi1's translation), and
+        ``pool_center`` the predicted translation as the centre of the r2 pooling (all
+        derived from the ground truth in training, so that each network learns from
+        correct inputs); None uses the predictions, as at inference.
         """
         points = as_point_batch(xyz, rgb, mask, min_points=self.config.min_roi_points)
         dtype = points.xyz.dtype
@@ -179,9 +182,11 @@ class RiEMannPolicy(nn.Module):
         target_points = roi.xyz + t_out[:, 1:4] if self.config.offset else roi.xyz
         translation = segment_sum(w_t[:, None] * target_points, roi.batch, B)
 
+        if orientation_center is None and self.config.orientation_roi == "translation":
+            orientation_center = translation.detach()
         o_roi, w_fallback = roi, w_t
-        if roi_center is None and self.config.orientation_roi == "translation":
-            o_roi = points.region(translation.detach(), r1, min_points)
+        if orientation_center is not None:
+            o_roi = points.region(orientation_center.to(dtype), r1, min_points)
             w_fallback = None
         vectors = self.orientation(o_roi.xyz, o_roi.features(dtype), o_roi.batch)
         vectors = vectors.reshape(-1, self.num_vectors, 3)

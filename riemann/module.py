@@ -28,8 +28,9 @@ class RiEMannModule(L.LightningModule):
 
     ``roi_reference``: the ROI centre in training, ``"ground_truth"`` (the authors' code)
     or ``"saliency"`` (phi's prediction, as at inference); ``roi_jitter`` (metres) moves the
-    ground-truth centre by isotropic Gaussian noise of that standard deviation per axis,
-    so that psi1 and psi2 learn from ROIs as far off as phi's at inference.
+    ground-truth centre of psi1's ROI (psi2's stays on the target) by isotropic Gaussian
+    noise of that standard deviation per axis, so that psi1 learns to find the target
+    from ROIs as far off as phi's at inference instead of returning the ROI's centre.
     ``pool_reference``: the centre of psi2's r2 pooling in training, ``"prediction"``
     (psi1's translation, as at inference, so that psi2 learns correct axes wherever psi1
     points) or ``"ground_truth"``.
@@ -76,6 +77,7 @@ class RiEMannModule(L.LightningModule):
         return self.policy(
             batch["xyz"], batch["rgb"],
             roi_center=roi_center,
+            orientation_center=target if ground_truth_roi else None,
             pool_center=target if ground_truth_pool else None,
         )
 

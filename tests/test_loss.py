@@ -20,7 +20,7 @@ def _output(xyz: torch.Tensor, logits: torch.Tensor, batch: torch.Tensor) -> Pol
     eye = torch.eye(3, dtype=xyz.dtype).expand(B, 3, 3)
     return PolicyOutput(
         translation=saliency, rotation=eye, direction=None, saliency_point=saliency,
-        axes=eye, saliency_logits=logits, points=points, roi=points,
+        axes=eye, saliency_logits=logits, points=points, roi=points, orientation_roi=points,
     )
 
 

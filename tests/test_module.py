@@ -24,21 +24,24 @@ def _batch():
 
 
 def _roi_distances(module, batch, **kwargs):
+    """Distances to the target of the points of psi1's and of psi2's ROI."""
     with torch.no_grad():
         out = module(batch, ground_truth_roi=True, **kwargs)
-    return (out.roi.xyz - batch["pose"][0, :3, 3].float()).norm(dim=-1)
+    target = batch["pose"][0, :3, 3].float()
+    return [(roi.xyz - target).norm(dim=-1) for roi in (out.roi, out.orientation_roi)]
 
 
-def test_ground_truth_roi_is_centred_on_the_target_and_jitter_moves_it():
+def test_ground_truth_roi_is_centred_on_the_target_and_jitter_moves_psi1s():
     module = RiEMannModule(model_overrides=TINY)
     batch = _batch()
     r1 = module.policy.config.r1
-    exact = _roi_distances(module, batch)
-    assert len(exact) >= module.policy.config.min_roi_points
-    assert exact.max() < r1
+    for exact in _roi_distances(module, batch):
+        assert len(exact) >= module.policy.config.min_roi_points
+        assert exact.max() < r1
     torch.manual_seed(0)
-    moved = _roi_distances(module, batch, roi_jitter=0.05)
-    assert moved.max() > r1, "a 5 cm jitter should take the ROI beyond r1 of the target"
+    moved, orientation = _roi_distances(module, batch, roi_jitter=0.05)
+    assert moved.max() > r1, "a 5 cm jitter should take psi1's ROI beyond r1 of the target"
+    assert orientation.max() < r1, "psi2's ROI stays on the target"
 
 
 def test_pool_centre_follows_the_reference():
@@ -48,10 +51,11 @@ def test_pool_centre_follows_the_reference():
     with torch.no_grad():
         predicted = module(batch, ground_truth_roi=True)
         exact = module(batch, ground_truth_roi=True, ground_truth_pool=True)
-    roi = predicted.roi.xyz
+    o_roi = predicted.orientation_roi
+    roi = o_roi.xyz
     near = lambda c: (roi - c).norm(dim=-1) < module.policy.config.r2  # noqa: E731
-    vectors = module.policy.orientation(roi, predicted.roi.features(torch.float32),
-                                        predicted.roi.batch).reshape(-1, 3, 3)
+    vectors = module.policy.orientation(roi, o_roi.features(torch.float32),
+                                        o_roi.batch).reshape(-1, 3, 3)
 
     def axes_pooled_at(centre):
         pooled = vectors[near(centre)].mean(0)

@@ -111,24 +111,28 @@ def test_config_errors_name_file_and_key(tmp_path):
 
 
 @pytest.mark.parametrize("orientation_roi", ["saliency", "translation"])
-def test_orientation_roi_is_centred_as_configured(orientation_roi):
+def test_rois_are_centred_as_configured(orientation_roi):
     torch.manual_seed(0)
     policy = RiEMannPolicy.from_yaml("conf/model/cpu.yaml", {"orientation_roi": orientation_roi})
     xyz, rgb = (torch.from_numpy(a)[None] for a in cloud(400))
-    r1 = policy.config.r1
     with torch.no_grad():
         out = policy(xyz, rgb)
-        given = policy(xyz, rgb, roi_center=xyz[:, 0])
+        given = policy(xyz, rgb, roi_center=xyz[:, 0], orientation_center=xyz[:, 1])
 
-    def region(centre):  # the points within r1 of centre, as a set of rows
-        return {tuple(p) for p in xyz[0][(xyz[0] - centre).norm(dim=-1) < r1].tolist()}
+    def rows(points):
+        return {tuple(p) for p in points.xyz.tolist()}
 
-    centre = out.translation if orientation_roi == "translation" else out.saliency_point
-    assert {tuple(p) for p in out.roi.xyz.tolist()} == region(out.saliency_point[0])
-    assert {tuple(p) for p in out.orientation_roi.xyz.tolist()} == region(centre[0])
+    def region(centre):  # the points within r1 of centre
+        inside = (xyz[0] - centre).norm(dim=-1) < policy.config.r1
+        return {tuple(p) for p in xyz[0][inside].tolist()}
+
+    psi2_centre = out.translation if orientation_roi == "translation" else out.saliency_point
     assert not torch.allclose(out.translation, out.saliency_point)  # the two centres differ
-    # A given ROI centre (training with the true ROI) is the centre of both ROIs.
-    assert given.orientation_roi is given.roi
+    assert rows(out.roi) == region(out.saliency_point[0])
+    assert rows(out.orientation_roi) == region(psi2_centre[0])
+    # Given centres (training with the true ROI) override both, whatever the configuration.
+    assert rows(given.roi) == region(xyz[0, 0])
+    assert rows(given.orientation_roi) == region(xyz[0, 1])
 
 
 def test_overrides_are_merged():
