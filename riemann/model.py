@@ -47,6 +47,7 @@ class PolicyOutput:
     saliency_point: torch.Tensor  # (B, 3)
     axes: torch.Tensor  # (B, 3, 3) normalised pooled axes as columns, before IMGS
     saliency_logits: torch.Tensor  # (M,) one per input point
+    translation_logits: torch.Tensor  # psi1's, one per point of ``roi``
     points: PointBatch  # the cloud phi saw
     roi: PointBatch  # the region of interest psi1 saw
     orientation_roi: PointBatch  # the one psi2 saw: ``roi`` unless the ROIs are cascaded
@@ -201,6 +202,7 @@ class RiEMannPolicy(nn.Module):
             saliency_point=saliency_point,
             axes=axes,
             saliency_logits=logits,
+            translation_logits=t_out[:, 0],
             points=points,
             roi=roi,
             orientation_roi=o_roi,
@@ -225,9 +227,12 @@ class RiEMannPolicy(nn.Module):
         return {"pose": out.pose[0].cpu().double().numpy(), "direction": direction}
 
 
-def heatmap_divergence(out: PolicyOutput, target: torch.Tensor, sigma: float) -> torch.Tensor:
-    """Mean over clouds of KL(q || p): p is phi's softmax over the cloud, q a Gaussian of
-    width ``sigma`` (metres) around ``target`` (B, 3), normalised over the same points.
+def heatmap_divergence(
+    out: PolicyOutput, target: torch.Tensor, sigma: float, network: str = "saliency"
+) -> torch.Tensor:
+    """Mean over clouds of KL(q || p): p is phi's softmax over the cloud (``network``
+    ``"saliency"``) or psi1's over its ROI (``"translation"``), q a Gaussian of width
+    ``sigma`` (metres) around ``target`` (B, 3), normalised over the same points.
 
     Every point gets a label (near the target or not) instead of one gradient through
     the weighted mean, which only tells the far points to weigh less all together.
@@ -236,10 +241,14 @@ def heatmap_divergence(out: PolicyOutput, target: torch.Tensor, sigma: float) ->
     training distribution halves (2.2 to 1.1 cm), but on 3D rotations it doubles (2.6 to
     5.4 cm): the sharper map leans on the scene's context. So it is off by default.
     """
-    batch, B = out.points.batch, out.points.num_clouds
-    d2 = (out.points.xyz - target[batch]).pow(2).sum(-1)
+    points, logits = {
+        "saliency": (out.points, out.saliency_logits),
+        "translation": (out.roi, out.translation_logits),
+    }[network]
+    batch, B = points.batch, points.num_clouds
+    d2 = (points.xyz - target[batch]).pow(2).sum(-1)
     log_q = segment_log_softmax(-d2 / (2 * sigma**2), batch, B)
-    log_p = segment_log_softmax(out.saliency_logits, batch, B)
+    log_p = segment_log_softmax(logits, batch, B)
     return segment_sum(log_q.exp() * (log_q - log_p), batch, B).mean()
 
 
@@ -251,12 +260,14 @@ def policy_loss(
     position_only: bool = False,
     heatmap_weight: float = 0.0,
     heatmap_sigma: float = 0.01,
+    translation_heatmap_weight: float = 0.0,
 ) -> dict[str, torch.Tensor]:
     """Algorithm 1's loss: squared position errors of phi and psi1, squared axis errors.
 
     ``total = MSE(saliency) + MSE(translation) + axis_weight * (MSE(axes) [+ MSE(dir)])``,
     the weighting of the authors' code; ``position_only`` drops the axis terms (warm-up).
-    ``heatmap_weight > 0`` adds that multiple of :func:`heatmap_divergence` for phi.
+    ``heatmap_weight > 0`` adds that multiple of :func:`heatmap_divergence` for phi,
+    ``translation_heatmap_weight > 0`` for psi1 (both of width ``heatmap_sigma``).
     """
     t = target_pose[:, :3, 3].to(out.translation.dtype)
     R = target_pose[:, :3, :3].to(out.axes.dtype)
@@ -273,5 +284,8 @@ def policy_loss(
     if heatmap_weight > 0:
         terms["heatmap"] = heatmap_divergence(out, t, heatmap_sigma)
         total = total + heatmap_weight * terms["heatmap"]
+    if translation_heatmap_weight > 0:
+        terms["translation_heatmap"] = heatmap_divergence(out, t, heatmap_sigma, "translation")
+        total = total + translation_heatmap_weight * terms["translation_heatmap"]
     terms["total"] = total if position_only else total + axis_weight * orientation
     return terms

@@ -35,7 +35,8 @@ class RiEMannModule(L.LightningModule):
     (psi1's translation, as at inference, so that psi2 learns correct axes wherever psi1
     points) or ``"ground_truth"``.
     ``heatmap_weight``, ``heatmap_sigma``: phi's dense heat-map term (see
-    :func:`riemann.model.heatmap_divergence`), off at 0.
+    :func:`riemann.model.heatmap_divergence`), off at 0; ``translation_heatmap_weight``
+    the same term for psi1 on its ROI.
     Validation always uses predictions.
     """
 
@@ -55,6 +56,7 @@ class RiEMannModule(L.LightningModule):
         roi_jitter: float = 0.0,
         heatmap_weight: float = 0.0,
         heatmap_sigma: float = 0.01,
+        translation_heatmap_weight: float = 0.0,
     ):
         super().__init__()
         config = PolicyConfig.from_yaml(model_config, model_overrides)
@@ -93,6 +95,7 @@ class RiEMannModule(L.LightningModule):
             out, batch["pose"], batch.get("direction"), h.axis_weight,
             position_only=self.current_epoch < h.position_warmup_epochs,
             heatmap_weight=h.heatmap_weight, heatmap_sigma=h.heatmap_sigma,
+            translation_heatmap_weight=h.translation_heatmap_weight,
         )
         bs = len(batch["xyz"])
         self.log_dict({f"train/{k}": v for k, v in terms.items()}, batch_size=bs, prog_bar=False)

@@ -20,7 +20,8 @@ def _output(xyz: torch.Tensor, logits: torch.Tensor, batch: torch.Tensor) -> Pol
     eye = torch.eye(3, dtype=xyz.dtype).expand(B, 3, 3)
     return PolicyOutput(
         translation=saliency, rotation=eye, direction=None, saliency_point=saliency,
-        axes=eye, saliency_logits=logits, points=points, roi=points, orientation_roi=points,
+        axes=eye, saliency_logits=logits, translation_logits=logits, points=points, roi=points,
+        orientation_roi=points,
     )
 
 
@@ -83,3 +84,22 @@ def test_heatmap_divergence_is_per_cloud_and_invariant_to_rigid_motions():
     R, t = random_rotation(dtype=torch.float64), torch.rand(3, dtype=torch.float64)
     moved = heatmap_divergence(_output(xyz @ R.T + t, logits, batch), target @ R.T + t, 0.05)
     torch.testing.assert_close(moved, both, rtol=1e-12, atol=1e-12)
+
+
+def test_psi1s_heatmap_reads_its_roi_and_logits():
+    torch.manual_seed(1)
+    xyz, roi_xyz = torch.rand(40, 3, dtype=torch.float64), torch.rand(12, 3, dtype=torch.float64)
+    logits, roi_logits = torch.randn(40, dtype=torch.float64), torch.randn(12, dtype=torch.float64)
+    target = torch.rand(1, 3, dtype=torch.float64)
+    out = _output(xyz, logits, torch.zeros(40, dtype=torch.long))
+    roi = _output(roi_xyz, roi_logits, torch.zeros(12, dtype=torch.long))
+    out.roi, out.translation_logits = roi.points, roi_logits
+    psi1 = heatmap_divergence(out, target, 0.05, network="translation")
+    torch.testing.assert_close(psi1, heatmap_divergence(roi, target, 0.05), rtol=1e-12, atol=0)
+    assert not torch.isclose(psi1, heatmap_divergence(out, target, 0.05))
+    terms = policy_loss(out, _target(target), heatmap_sigma=0.05, translation_heatmap_weight=0.5)
+    assert "heatmap" not in terms
+    torch.testing.assert_close(terms["translation_heatmap"], psi1)
+    torch.testing.assert_close(
+        terms["total"], terms["saliency"] + terms["translation"] + 0.1 * terms["axes"] + 0.5 * psi1
+    )
