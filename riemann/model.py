@@ -51,6 +51,8 @@ class PolicyOutput:
     points: PointBatch  # the cloud phi saw
     roi: PointBatch  # the region of interest psi1 saw
     orientation_roi: PointBatch  # the one psi2 saw: ``roi`` unless the ROIs are cascaded
+    vectors: torch.Tensor  # psi2's per-point vector fields, (points of orientation_roi, V, 3)
+    pool_weights: torch.Tensor  # their pooling weights (points of orientation_roi,)
 
     @property
     def pose(self) -> torch.Tensor:
@@ -81,24 +83,18 @@ def segment_sum(values: torch.Tensor, segment: torch.Tensor, count: int) -> torc
     return out.index_add_(0, segment, values)
 
 
-def _pool_near(
-    vectors: torch.Tensor,
-    roi: PointBatch,
-    centre: torch.Tensor,
-    radius: float,
-    fallback: torch.Tensor | None,
+def _pool_weights(
+    roi: PointBatch, centre: torch.Tensor, radius: float, fallback: torch.Tensor | None
 ) -> torch.Tensor:
-    """Mean of ``vectors`` (M, V, 3) over the ROI points within ``radius`` of ``centre``
-    (B, 3), per cloud -> (B, V, 3). A cloud with no such point uses the ``fallback``
-    weights (M,) (psi1's, on psi1's ROI), or, without them, its uniform mean."""
+    """Weights (M,) of the mean over the ROI points within ``radius`` of each cloud's
+    ``centre`` (B, 3). A cloud with no such point uses the ``fallback`` weights (psi1's,
+    on psi1's ROI), or, without them, its uniform mean."""
     B = roi.num_clouds
-    dtype = vectors.dtype
-    near = ((roi.xyz - centre[roi.batch]).norm(dim=-1) < radius).to(dtype)
+    near = ((roi.xyz - centre[roi.batch]).norm(dim=-1) < radius).to(roi.xyz.dtype)
     count = segment_sum(near, roi.batch, B)[roi.batch]
     if fallback is None:
         fallback = 1 / segment_sum(torch.ones_like(near), roi.batch, B)[roi.batch]
-    weights = torch.where(count > 0, near / count.clamp_min(1), fallback)
-    return segment_sum(weights[:, None, None] * vectors, roi.batch, B)
+    return torch.where(count > 0, near / count.clamp_min(1), fallback)
 
 
 def _unit(v: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
@@ -192,7 +188,8 @@ class RiEMannPolicy(nn.Module):
         vectors = self.orientation(o_roi.xyz, o_roi.features(dtype), o_roi.batch)
         vectors = vectors.reshape(-1, self.num_vectors, 3)
         pool = translation if pool_center is None else pool_center.to(dtype)
-        pooled = _pool_near(vectors, o_roi, pool, self.config.r2, w_fallback)  # (B, V, 3)
+        w_pool = _pool_weights(o_roi, pool, self.config.r2, w_fallback)
+        pooled = segment_sum(w_pool[:, None, None] * vectors, o_roi.batch, B)  # (B, V, 3)
 
         axes = _unit(pooled[:, :3]).transpose(-1, -2)  # columns are the axes
         return PolicyOutput(
@@ -206,6 +203,8 @@ class RiEMannPolicy(nn.Module):
             points=points,
             roi=roi,
             orientation_roi=o_roi,
+            vectors=vectors,
+            pool_weights=w_pool,
         )
 
     def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -252,6 +251,20 @@ def heatmap_divergence(
     return segment_sum(log_q.exp() * (log_q - log_p), batch, B).mean()
 
 
+def axis_field_error(out: PolicyOutput, rotation: torch.Tensor) -> torch.Tensor:
+    """Mean over clouds of the pooling-weighted mean squared error of psi2's per-point
+    axis vectors against the target axes (columns of ``rotation`` (B, 3, 3)).
+
+    The loss of Algorithm 1 supervises only the pooled mean, which any mix of per-point
+    vectors can match; this asks every pooled point for the axes, so that the mean does
+    not depend on which points the pooling ball happens to hold.
+    """
+    roi = out.orientation_roi
+    target = rotation.transpose(-1, -2)[roi.batch]  # (M, 3, 3): row k is axis k
+    error = (out.vectors[:, :3] - target).pow(2).sum((-1, -2)) / 9
+    return segment_sum(out.pool_weights * error, roi.batch, roi.num_clouds).mean()
+
+
 def policy_loss(
     out: PolicyOutput,
     target_pose: torch.Tensor,
@@ -261,6 +274,7 @@ def policy_loss(
     heatmap_weight: float = 0.0,
     heatmap_sigma: float = 0.01,
     translation_heatmap_weight: float = 0.0,
+    axis_field_weight: float = 0.0,
 ) -> dict[str, torch.Tensor]:
     """Algorithm 1's loss: squared position errors of phi and psi1, squared axis errors.
 
@@ -268,6 +282,8 @@ def policy_loss(
     the weighting of the authors' code; ``position_only`` drops the axis terms (warm-up).
     ``heatmap_weight > 0`` adds that multiple of :func:`heatmap_divergence` for phi,
     ``translation_heatmap_weight > 0`` for psi1 (both of width ``heatmap_sigma``).
+    ``axis_field_weight > 0`` adds that multiple of :func:`axis_field_error` to the axes
+    term.
     """
     t = target_pose[:, :3, 3].to(out.translation.dtype)
     R = target_pose[:, :3, :3].to(out.axes.dtype)
@@ -287,5 +303,8 @@ def policy_loss(
     if translation_heatmap_weight > 0:
         terms["translation_heatmap"] = heatmap_divergence(out, t, heatmap_sigma, "translation")
         total = total + translation_heatmap_weight * terms["translation_heatmap"]
+    if axis_field_weight > 0:
+        terms["axis_field"] = axis_field_error(out, R)
+        orientation = orientation + axis_field_weight * terms["axis_field"]
     terms["total"] = total if position_only else total + axis_weight * orientation
     return terms

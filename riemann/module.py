@@ -36,7 +36,8 @@ class RiEMannModule(L.LightningModule):
     points) or ``"ground_truth"``.
     ``heatmap_weight``, ``heatmap_sigma``: phi's dense heat-map term (see
     :func:`riemann.model.heatmap_divergence`), off at 0; ``translation_heatmap_weight``
-    the same term for psi1 on its ROI.
+    the same term for psi1 on its ROI. ``axis_field_weight``: psi2's per-point axis term
+    (:func:`riemann.model.axis_field_error`), off at 0.
     Validation always uses predictions.
     """
 
@@ -57,6 +58,7 @@ class RiEMannModule(L.LightningModule):
         heatmap_weight: float = 0.0,
         heatmap_sigma: float = 0.01,
         translation_heatmap_weight: float = 0.0,
+        axis_field_weight: float = 0.0,
     ):
         super().__init__()
         config = PolicyConfig.from_yaml(model_config, model_overrides)
@@ -96,6 +98,7 @@ class RiEMannModule(L.LightningModule):
             position_only=self.current_epoch < h.position_warmup_epochs,
             heatmap_weight=h.heatmap_weight, heatmap_sigma=h.heatmap_sigma,
             translation_heatmap_weight=h.translation_heatmap_weight,
+            axis_field_weight=h.axis_field_weight,
         )
         bs = len(batch["xyz"])
         self.log_dict({f"train/{k}": v for k, v in terms.items()}, batch_size=bs, prog_bar=False)

@@ -1,4 +1,5 @@
-"""The training loss: Algorithm 1's terms against hand-computed values, and phi's heat map."""
+"""The training loss: Algorithm 1's terms against hand-computed values, the heat maps and
+psi2's per-point axis term."""
 
 from __future__ import annotations
 
@@ -8,7 +9,13 @@ import torch
 
 from riemann.data.batch import PointBatch
 from riemann.geometry import random_rotation
-from riemann.model import PolicyOutput, heatmap_divergence, policy_loss, segment_softmax
+from riemann.model import (
+    PolicyOutput,
+    axis_field_error,
+    heatmap_divergence,
+    policy_loss,
+    segment_softmax,
+)
 
 
 def _output(xyz: torch.Tensor, logits: torch.Tensor, batch: torch.Tensor) -> PolicyOutput:
@@ -21,7 +28,8 @@ def _output(xyz: torch.Tensor, logits: torch.Tensor, batch: torch.Tensor) -> Pol
     return PolicyOutput(
         translation=saliency, rotation=eye, direction=None, saliency_point=saliency,
         axes=eye, saliency_logits=logits, translation_logits=logits, points=points, roi=points,
-        orientation_roi=points,
+        orientation_roi=points, vectors=torch.eye(3, dtype=xyz.dtype).expand(len(xyz), 3, 3),
+        pool_weights=w,
     )
 
 
@@ -103,3 +111,20 @@ def test_psi1s_heatmap_reads_its_roi_and_logits():
     torch.testing.assert_close(
         terms["total"], terms["saliency"] + terms["translation"] + 0.1 * terms["axes"] + 0.5 * psi1
     )
+
+
+def test_axis_field_error_by_hand():
+    xyz = torch.zeros(3, 3, dtype=torch.float64)
+    out = _output(xyz, torch.zeros(3, dtype=torch.float64), torch.zeros(3, dtype=torch.long))
+    quarter = torch.tensor([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=torch.float64)
+    out.vectors = torch.stack([torch.eye(3), quarter.T, 2 * torch.eye(3)]).double()
+    out.pool_weights = torch.tensor([0.5, 0.5, 0.0], dtype=torch.float64)  # the third not pooled
+    # Rows of the second point's vectors are the target's axes: no error. The first, the
+    # identity, is off by 1 in four of nine entries.
+    assert math.isclose(axis_field_error(out, quarter[None]).item(), 0.5 * 4 / 9)
+    target = _target(torch.zeros(1, 3, dtype=torch.float64))
+    target[0, :3, :3] = quarter
+    terms = policy_loss(out, target, axis_weight=0.1, axis_field_weight=2.0)
+    assert math.isclose(terms["axis_field"].item(), 0.5 * 4 / 9)
+    assert math.isclose(terms["total"].item(), (terms["saliency"] + terms["translation"]
+                        + 0.1 * (terms["axes"] + 2.0 * terms["axis_field"])).item())
