@@ -58,7 +58,8 @@ def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path, backbone):
         "--data.batch_size=1",
         f'--model.model_overrides={{"backbone": "{backbone}"}}',
         "--model.lr_saliency=5e-3", "--model.lr_translation=5e-3", "--model.lr_orientation=5e-3",
-        f"--model.lr_step_epochs={EPOCHS // 2}", *EXTRA_ARGS,
+        f"--model.lr_step_epochs={EPOCHS // 2}", "--model.roi_jitter=0.015",
+        "--model.translation_heatmap_weight=0.01", "--model.axis_field_weight=1.0", *EXTRA_ARGS,
     ])
     minutes = (time.perf_counter() - start) / 60
     policy = RiEMannPolicy.load(out / "ckpt" / "best.ckpt")
