@@ -1,6 +1,7 @@
 # Small enough to train on 2 CPU cores in minutes. The so2 backbone: on the synthetic
-# learning test it trains 2.6x faster than tp side by side, within the run-to-run spread
-# of tp's accuracy (results/learning/), and predicts in 89 ms (tp: 158 ms, one thread).
+# learning test it trains 2.6x faster than tp side by side, as accurate on 3D rotations
+# and more accurate on the training distribution (results/learning/), and predicts in
+# 64 ms (tp: 111 ms, one thread; results/bench/intel-xeon-2cpu-cpu-preset.md).
 # 32-48 neighbours per point, not 16: aggregates over more points vary less with the
 # sampling, which is what 10 demos of one object otherwise teach the networks to fit.
 backbone: so2
