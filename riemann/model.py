@@ -8,10 +8,10 @@ type-1 offset field pooled with the same weights), and ``psi2`` gives three type
 translation, normalised and orthogonalised by IMGS into a proper rotation.
 
 ``orientation_roi: translation`` departs from the paper at inference: psi2's ROI is
-centred on psi1's translation instead of phi's point. In training both ROIs are centred on
-the target, so psi2 learns from ROIs centred within psi1's error (0.2-0.3 cm on the
-synthetic test), not phi's (2.2 cm): what psi2 sees at inference is then closer to what it
-learnt from (``results/learning/README.md``).
+centred on psi1's translation instead of phi's point. psi2 learns from ROIs centred on
+the target, and its fields depend on where the ROI's border is; on the synthetic test
+psi1's translation is 0.5 cm from the target where phi's point is 2-3 cm off
+(``results/learning/README.md``).
 
 Every step uses positions only through distances or softmax-weighted means, so the whole
 policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted pose moves by ``g``.
@@ -239,6 +239,8 @@ def heatmap_divergence(
     on the synthetic learning test (weight 0.01, sigma 1 cm): phi's held-out error in the
     training distribution halves (2.2 to 1.1 cm), but on 3D rotations it doubles (2.6 to
     5.4 cm): the sharper map leans on the scene's context. So it is off by default.
+    For psi1, whose ROI holds no far context, it is what makes psi1 find the target from
+    an ROI that is off (``roi_jitter``): 0.4 cm from phi's ROI instead of 1.5-1.8 cm.
     """
     points, logits = {
         "saliency": (out.points, out.saliency_logits),
