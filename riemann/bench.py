@@ -265,7 +265,7 @@ def _training_step(backbone: str, batch: int, points: int):
     def step():
         policy.zero_grad(set_to_none=True)
         centre = target[:, :3, 3]  # teacher forcing, as in training
-        out = policy(xyz, rgb, roi_center=centre, pool_center=centre)
+        out = policy(xyz, rgb, roi_center=centre, orientation_center=centre, pool_center=centre)
         policy_loss(out, target)["total"].backward()
 
     return step
