@@ -57,9 +57,8 @@ def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path, backbone):
         f"--data.root={root}", "--data.val_setting=val", "--data.synthetic_episodes=0",
         "--data.batch_size=1",
         f'--model.model_overrides={{"backbone": "{backbone}"}}',
-        "--model.lr_saliency=5e-3", "--model.lr_translation=5e-3", "--model.lr_orientation=5e-3",
-        f"--model.lr_step_epochs={EPOCHS // 2}", "--model.roi_jitter=0.015",
-        "--model.translation_heatmap_weight=0.01", "--model.axis_field_weight=1.0", *EXTRA_ARGS,
+        # The recipe is conf/fit.yaml's (the default config), its decay at half the epochs.
+        f"--model.lr_step_epochs={EPOCHS // 2}", *EXTRA_ARGS,
     ])
     minutes = (time.perf_counter() - start) / 60
     policy = RiEMannPolicy.load(out / "ckpt" / "best.ckpt")
