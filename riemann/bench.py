@@ -50,7 +50,7 @@ from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_gra
 from riemann.nn.layers import RadialEmbedding
 from riemann.nn.so2 import SO2AttentionLayer, set_recompute
 from riemann.nn.tp import AttentionLayer
-from riemann.nn.wigner import edge_rotation
+from riemann.nn.wigner import EdgeFrames
 
 BACKBONES = ("tp", "so2")
 INPUT_IRREPS, OUTPUT_IRREPS = "4x0e", "1x0e + 1x1e"
@@ -69,7 +69,7 @@ def keep_freed_memory() -> None:
     except OSError:  # pragma: no cover - not glibc
         return
     libc.mallopt(-4, 0)  # M_MMAP_MAX: never mmap
-    libc.mallopt(-1, 1 << 40)  # M_TRIM_THRESHOLD: never trim the heap
+    libc.mallopt(-1, 2**31 - 1)  # M_TRIM_THRESHOLD (a C int): never trim the heap
 
 
 # ---------------------------------------------------------------------------- scenes
@@ -228,19 +228,19 @@ def _layer_step(backbone: str, points: int, degree: int, channels: int = 8):
     graph = radius_graph(torch.as_tensor(xyz), config.radius, config.max_neighbors)
     hidden = hidden_irreps(channels, degree)
     h = torch.randn(graph.num_nodes, hidden.dim, requires_grad=True)
-    emb, envelope = RadialEmbedding(config.radius, config.radial_basis)(graph.length)
     if backbone == "tp":
         layer = AttentionLayer(hidden, config)
         sh = o3.spherical_harmonics(
             list(range(degree + 1)), graph.vec, normalize=True, normalization="component"
         )
-        extra = sh
+        emb, envelope = RadialEmbedding(config.radius, config.radial_basis)(graph.length)
+        args = (graph, sh, emb, envelope)
     else:
         layer = SO2AttentionLayer(hidden, config)
-        extra = edge_rotation(graph.vec, degree)
+        args = (so2.build_neighbourhood(graph, config),)
 
     def step():
-        layer(h, graph, extra, emb, envelope).square().sum().backward()
+        layer(h, *args).square().sum().backward()
 
     return step, layer, graph.src.numel()
 
@@ -435,8 +435,8 @@ def bench_other_costs(report: Report, args) -> None:
     pos = torch.as_tensor(vox, dtype=torch.float32)
     row(f"radius graph r=0.1, 32 nbrs ({len(vox)} pts)", lambda: radius_graph(pos, 0.1, 32))
     graph = radius_graph(pos, 0.1, 32)
-    row(f"edge rotations, L=4 ({graph.src.numel()} edges)",
-        lambda: edge_rotation(graph.vec, 4))
+    row(f"edge frames, L=4 ({graph.src.numel()} edges)",
+        lambda: EdgeFrames.from_vectors(graph.vec, 4))
     points = as_point_batch([pos], [torch.as_tensor(vox_rgb, dtype=torch.float32)])
     centre = pos.mean(0, keepdim=True)
     row("ROI crop r1=0.2", lambda: points.region(centre, 0.2, 16))

@@ -51,17 +51,19 @@ def test_torch_cluster_agrees_with_kdtree(generator):  # pragma: no cover - opti
     assert edge_set(*a) == edge_set(*b)
 
 
-def test_edges_are_sorted_by_destination_and_runs_cover_them(generator):
+def test_edges_are_sorted_by_destination_and_fill_the_neighbour_table(generator):
     pos = torch.rand(300, 3, generator=generator, dtype=torch.float64) * 0.3
     src, dst = radius_graph_kdtree(pos, 0.05, 12)
     shuffle = torch.randperm(len(src), generator=generator)
     graph = Graph.from_edges(pos, src[shuffle], dst[shuffle])
     assert (graph.dst[1:] >= graph.dst[:-1]).all()
     assert edge_set(graph.src, graph.dst) == edge_set(src, dst)
-    runs = graph.node_chunks(100)
-    assert runs[0][:3:2] == (0, 0) and runs[-1][1::2] == (300, len(src))
-    for (n0, n1, e0, e1), following in zip(runs, runs[1:] + [None], strict=True):
-        assert ((graph.dst[e0:e1] >= n0) & (graph.dst[e0:e1] < n1)).all()  # whole nodes
-        assert e1 - e0 <= 100 + 12  # about the requested size: at most one node over
-        if following is not None:
-            assert following[0] == n1 and following[2] == e1
+    slots, table_src = graph.neighbour_table()
+    degree = torch.bincount(graph.dst, minlength=300)
+    assert slots.shape == (300, int(degree.max())) and degree.min() < degree.max()
+    filled, centre = slots >= 0, torch.arange(300)[:, None].expand_as(slots)
+    assert torch.equal(filled.sum(1), degree)  # each node's edges, then empty slots
+    assert torch.equal(torch.sort(slots[filled]).values, torch.arange(len(src)))
+    assert torch.equal(graph.dst[slots[filled]], centre[filled])
+    assert torch.equal(table_src[filled], graph.src[slots[filled]])
+    assert torch.equal(table_src[~filled], centre[~filled])

@@ -10,13 +10,7 @@ from riemann.model import RiEMannPolicy
 from riemann.nn import BackboneConfig, build_backbone, so2
 from riemann.nn.graph import radius_graph
 from riemann.nn.so2 import SO2AttentionLayer, coefficient_index, set_recompute
-from riemann.nn.wigner import (
-    edge_frame_wigner,
-    edge_rotation,
-    j_matrix,
-    multiple_angles,
-    order_major_layout,
-)
+from riemann.nn.wigner import EdgeFrames, j_matrix, multiple_angles, order_major_layout
 
 
 @pytest.fixture(autouse=True)
@@ -53,53 +47,66 @@ def test_j_matrix_conjugates_y_rotations_into_x_rotations(l):
     )
 
 
+def _frame_matrices(vec: torch.Tensor, lmax: int) -> torch.Tensor:
+    """EdgeFrames.to_edge as one (E, K, K) matrix per edge, order-major on both sides."""
+    K = (lmax + 1) ** 2
+    basis = torch.eye(K)[:, :, None].expand(K, K, len(vec)).contiguous()  # channel c = e_c
+    return EdgeFrames.from_vectors(vec, lmax).to_edge(basis).permute(2, 0, 1)
+
+
+def _order_major(lmax: int) -> torch.Tensor:
+    """Degree-major (e3nn) index of each order-major row."""
+    return torch.tensor([l * l + l + m for l, m in order_major_layout(lmax)])
+
+
 @pytest.mark.parametrize("lmax", [1, 2, 4, 6])
 def test_edge_frames_agree_with_e3nn(lmax):
     vec = _directions(40)
-    frames = edge_frame_wigner(vec, lmax)
-    R = frames[1]  # degree 1 is the rotation itself, e3nn's basis being (x, y, z)
+    T = _frame_matrices(vec, lmax)
+    K = (lmax + 1) ** 2
+    assert torch.allclose(T @ T.transpose(1, 2), torch.eye(K).expand_as(T), atol=1e-12)
+    # The edge direction (degree 1, e3nn's (x, y, z)) lands on the frame's y-axis.
     u = vec / vec.norm(dim=-1, keepdim=True)
-    assert torch.allclose(R @ torch.tensor([0.0, 1.0, 0.0]), u, atol=1e-12)
-    assert torch.allclose(R.transpose(1, 2) @ R, torch.eye(3).expand_as(R), atol=1e-12)
-    assert torch.allclose(torch.det(R), torch.ones(len(R)), atol=1e-12)
-    # e3nn's D_from_matrix goes through Euler angles, ill-conditioned next to the poles:
-    # compare off them and exactly on them (the last vector is 1e-9 off the axis).
-    for l, D in enumerate(frames):
-        assert torch.allclose(D[:-1], o3.Irrep(l, 1).D_from_matrix(R[:-1]), atol=1e-10), l
-    # Off the poles the frame is e3nn's own: angles_to_matrix(xyz_to_angles(u), gamma=0).
+    row = {lm: r for r, lm in enumerate(order_major_layout(lmax))}
+    vector_rows = [row[1, m] for m in (-1, 0, 1)]
+    x = torch.zeros(len(vec), K)
+    x[:, vector_rows] = u
+    expected = torch.zeros(len(vec), K)
+    expected[:, row[1, 0]] = 1.0
+    assert torch.allclose((T @ x[:, :, None]).squeeze(-1), expected, atol=1e-12)
+    # Off the poles the frame is e3nn's own: angles_to_matrix(xyz_to_angles(u), gamma=0),
+    # and a feature x enters it as D^T x.
     alpha, beta = o3.xyz_to_angles(vec[:40])
-    D_ref = o3.Irreps([(1, (l, 1)) for l in range(lmax + 1)]).D_from_angles(
+    D = o3.Irreps([(1, (l, 1)) for l in range(lmax + 1)]).D_from_angles(
         alpha, beta, torch.zeros_like(alpha)
     )
-    for e in range(40):
-        assert torch.allclose(torch.block_diag(*[D[e] for D in frames]), D_ref[e], atol=1e-10)
+    P = _order_major(lmax)
+    assert torch.allclose(T[:40], D.transpose(1, 2)[:, P][:, :, P], atol=1e-10)
 
 
 def test_frames_turn_with_the_world():
-    """D(g R_e) = D(g) D(R_e) up to a rotation about the edge: what equivariance rests on."""
+    """Frames of turned edges differ from g's Wigner-D by a rotation about the edge (y):
+    what equivariance rests on."""
     vec, lmax = _directions(30, seed=1), 4
     g = o3.rand_matrix()
-    before, after = edge_frame_wigner(vec, lmax), edge_frame_wigner(vec @ g.T, lmax)
-    for l in range(1, lmax + 1):
-        residual = before[l].transpose(1, 2) @ o3.Irrep(l, 1).D_from_matrix(g).T @ after[l]
-        # A rotation about y only mixes order m with -m.
-        m = torch.arange(-l, l + 1)
-        couples = (m[:, None].abs() == m[None, :].abs()).expand_as(residual)
-        assert residual[~couples].abs().max() < 1e-10
+    D_g = o3.Irreps([(1, (l, 1)) for l in range(lmax + 1)]).D_from_matrix(g)
+    P = _order_major(lmax)
+    residual = _frame_matrices(vec @ g.T, lmax) @ D_g[P][:, P] @ _frame_matrices(vec, lmax).mT
+    layout = order_major_layout(lmax)
+    couples = torch.tensor([[a == b or a == (b[0], -b[1]) for b in layout] for a in layout])
+    assert residual[:, ~couples].abs().max() < 1e-10
 
 
-def test_edge_rotation_is_the_order_major_block_diagonal():
-    vec, lmax = _directions(20, seed=2), 3
-    frames, rotation = edge_frame_wigner(vec, lmax), edge_rotation(vec, lmax)
-    x = torch.randn(len(vec), (lmax + 1) ** 2, 2)
-    y = rotation @ x
-    for row, (l, m) in enumerate(order_major_layout(lmax)):
-        expected = torch.einsum("ei,eic->ec", frames[l][:, :, l + m], x[:, l * l : (l + 1) ** 2])
-        assert torch.allclose(y[:, row], expected, atol=1e-12)
-    assert torch.allclose(rotation.transpose(1, 2) @ y, x, atol=1e-12)
+def test_messages_of_order_zero_rotate_back_as_zero_padded_ones():
+    lmax, C = 3, 2
+    frames = EdgeFrames.from_vectors(_directions(15, seed=2), lmax)
+    y = torch.zeros((lmax + 1) ** 2, C, 18)
+    y[: lmax + 1] = torch.randn(lmax + 1, C, 18)
+    assert torch.allclose(frames.from_edge(y[: lmax + 1]), frames.from_edge(y), atol=1e-12)
+    assert torch.allclose(frames.from_edge(frames.to_edge(y)), y, atol=1e-12)
 
 
-def test_coefficient_index_is_a_permutation_to_channels_last():
+def test_coefficient_index_is_a_permutation_to_order_major_channels_last():
     C, lmax = 3, 2
     index = coefficient_index(C, lmax)
     assert sorted(index.tolist()) == list(range(C * (lmax + 1) ** 2))
@@ -108,8 +115,8 @@ def test_coefficient_index_is_a_permutation_to_channels_last():
     blocks = [
         x[sl].view(C, 2 * ir.l + 1) for (_, ir), sl in zip(irreps, irreps.slices(), strict=True)
     ]
-    expected = torch.cat([b.T for b in blocks])  # (K, C)
-    assert torch.equal(x[index].view(-1, C), expected)
+    degree_major = torch.cat([b.T for b in blocks])  # (K, C)
+    assert torch.equal(x[index].view(-1, C), degree_major[_order_major(lmax)])
 
 
 def _rigid_motions(count: int, seed: int = 0):
@@ -179,7 +186,7 @@ def test_runs_of_nodes_give_the_same_outputs_and_gradients(monkeypatch, recomput
         results.append([out.detach()] + [p.grad.clone() for p in net.parameters()
                                          if p.grad is not None])
     graph = radius_graph(pos, config.radius, config.max_neighbors)
-    assert len(graph.node_chunks(37)) > 5
+    assert len(so2.build_neighbourhood(graph, config).runs()) > 5
     for a, b in zip(*results, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12)
 

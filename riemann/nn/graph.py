@@ -39,20 +39,24 @@ class Graph:
         vec = pos[src] - pos[dst]
         return cls(src, dst, vec, vec.norm(dim=-1), pos.shape[0])
 
-    def node_chunks(self, edges_per_chunk: int) -> list[tuple[int, int, int, int]]:
-        """Split the nodes into runs of about ``edges_per_chunk`` incoming edges.
+    def neighbour_table(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Incoming edges as a dense (N, k) table, ``k`` the largest in-degree (at least 1).
 
-        Returns ``(first node, end node, first edge, end edge)`` per run. A run holds every
-        edge into its nodes, so a softmax over each node's neighbours stays exact when the
-        per-edge work is done one run at a time (small enough to stay in cache).
+        Returns ``slots`` (N, k): the edge index of each slot, -1 where a node has fewer
+        than ``k`` neighbours, and ``src`` (N, k): each slot's source, the node itself in
+        empty slots. With capped neighbours nearly every slot is filled, and neighbour sums
+        and softmaxes become plain reductions over the last axis.
         """
         nodes = torch.arange(self.num_nodes + 1, device=self.dst.device)
         ptr = torch.searchsorted(self.dst, nodes)  # ptr[n]: first edge into node n
-        run = torch.div(ptr[:-1], edges_per_chunk, rounding_mode="floor")
-        starts = torch.nonzero(torch.diff(run, prepend=run[:1] - 1)).flatten()
-        bounds = torch.cat([starts, nodes[-1:]]).tolist()
-        edges = ptr[bounds].tolist()
-        return [(bounds[i], bounds[i + 1], edges[i], edges[i + 1]) for i in range(len(starts))]
+        k = max(int(torch.diff(ptr).max()) if self.num_nodes else 0, 1)
+        rank = torch.arange(self.dst.numel(), device=self.dst.device) - ptr[self.dst]
+        where = self.dst * k + rank
+        slots = torch.full((self.num_nodes * k,), -1, dtype=torch.long, device=self.dst.device)
+        slots[where] = torch.arange(self.dst.numel(), device=self.dst.device)
+        src = nodes[:-1].repeat_interleave(k)
+        src[where] = self.src
+        return slots.view(-1, k), src.view(-1, k)
 
 
 def _check(pos: torch.Tensor, batch: torch.Tensor | None) -> torch.Tensor:

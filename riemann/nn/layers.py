@@ -121,3 +121,12 @@ def aggregate_heads(
     msg = torch.cat(weighted, -1)
     out = torch.zeros((num_nodes, irreps.dim), dtype=msg.dtype, device=msg.device)
     return out.index_add_(0, dst, msg)
+
+
+def dense_neighbour_softmax(logits: torch.Tensor, envelope: torch.Tensor) -> torch.Tensor:
+    """:func:`neighbour_softmax` on a dense table: logits (..., N, k) over each node's k
+    neighbour slots, damped by envelope (N, k); slots of envelope 0 (empty) get weight 0."""
+    dead = envelope <= 0
+    peak = logits.masked_fill(dead, -torch.inf).amax(-1, keepdim=True)
+    w = torch.exp((logits - peak).masked_fill(dead, -torch.inf)) * envelope
+    return w / w.sum(-1, keepdim=True).clamp_min(1e-12)

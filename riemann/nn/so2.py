@@ -3,8 +3,8 @@
 A tensor product of a neighbour's features with the spherical harmonics of the edge is,
 once both are expressed in a frame whose y-axis (e3nn's polar axis) is the edge
 direction, a linear map that only mixes coefficients of the same order ``m`` (Passaro and
-Zitnick, ICML 2023). So each layer rotates the source features into the edge frame (one
-batched product with a per-edge rotation built once per graph, :mod:`riemann.nn.wigner`),
+Zitnick, ICML 2023). So each layer rotates the source features into the edge frame
+(:class:`~riemann.nn.wigner.EdgeFrames`, built once per graph and shared by the layers),
 scales them by a radial MLP of the edge length, applies one shared linear map per order
 (a complex multiplication for ``m > 0``, which commutes with rotations about the edge)
 and rotates the message back: O(L^3) work per edge instead of the O(L^6) of
@@ -15,14 +15,21 @@ message itself serves as the key (the query is a learned linear map of the centr
 ``<W_q h, W_k m> = <W_k^T W_q h, m>`` loses nothing) and the value map is applied after
 the neighbour sum (a linear map commutes with it), so no per-edge key/value products.
 
-Per edge, features are stored as (K, C): K = (L+1)^2 coefficients (degree-major, e3nn's
-order within a degree), C channels last, so that rotations are batched matrix products
-and each order's coefficients are one contiguous slice in the edge frame.
+Per-edge features are (K, C, E): K = (L+1)^2 coefficients in the order-major layout of
+:func:`~riemann.nn.wigner.order_major_layout`, C channels, edges last. Each node's
+incoming edges fill the k slots of a dense table (:meth:`Graph.neighbour_table`), so the
+softmax over neighbours and the neighbour sum are reductions over the last axis, and every
+step (rotations, radial MLP, SO(2) maps) is one large product or elementwise operation
+over a run of edges.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+from typing import NamedTuple
 
 import torch
 from e3nn import o3
@@ -39,36 +46,57 @@ from riemann.nn.backbone import (
 from riemann.nn.graph import Graph
 from riemann.nn.layers import (
     EquivariantRMSNorm,
+    RadialEmbedding,
+    dense_neighbour_softmax,
     gated_activation,
-    neighbour_softmax,
     radial_mlp,
 )
-from riemann.nn.wigner import edge_rotation, order_major_layout
+from riemann.nn.wigner import EdgeFrames, order_major_layout
 
-# Edges per run of the per-edge work: a run's intermediates (about 2 kB per edge at
-# degree 4, 8 channels) then stay in cache;
+# Edges per run of the per-edge work: a run's intermediates (about 1 kB per edge and
+# tensor at degree 4, 8 channels) then stay in cache;
 # ``python -m riemann.bench --sections chunks`` measures the choice.
-EDGES_PER_CHUNK = 2048
+EDGES_PER_CHUNK = 1024
 
 
 def coefficient_index(channels: int, lmax: int) -> torch.Tensor:
-    """Permutation from e3nn layout (degree blocks of (C, 2l+1)) to (K, C) layout: (K*C,)."""
-    index = []
-    for l in range(lmax + 1):
-        start = channels * l * l
-        index += [start + c * (2 * l + 1) + i for i in range(2 * l + 1) for c in range(channels)]
+    """Permutation from e3nn layout (degree blocks of (C, 2l+1)) to (K, C) layout, K in
+    order-major order (:func:`order_major_layout`): (K*C,)."""
+    index = [
+        channels * l * l + c * (2 * l + 1) + l + m
+        for l, m in order_major_layout(lmax) for c in range(channels)
+    ]
     return torch.tensor(index)  # index[k * C + c]: e3nn position of coefficient k, channel c
 
 
+@dataclass
+class Neighbourhood:
+    """What every layer of one network shares, built once per graph
+    (:func:`build_neighbourhood`): the source of each of the k neighbour slots of every
+    node, their frames and radial embeddings, in runs of ``nodes_per_run`` nodes (the
+    last ones empty padding)."""
+
+    src: torch.Tensor  # (N * k,) source node of each slot
+    frames: list[EdgeFrames]  # of each run's slots
+    emb: torch.Tensor  # (N * k, radial_basis)
+    envelope: torch.Tensor  # (N, k), 0 in empty slots
+    nodes_per_run: int
+
+    def runs(self) -> list[tuple[int, int]]:
+        """``(first, end)`` node of each run; all runs have the same size."""
+        step = self.nodes_per_run
+        return [(n, n + step) for n in range(0, self.envelope.shape[0], step)]
+
+
 class SO2Convolution(nn.Module):
-    """Edge-frame linear map from (E, K_in, C) coefficients (order-major) to the message.
+    """Edge-frame linear map from (K_in, C, E) coefficients (order-major) to the message.
 
     Order m only feeds order m; the +-m pair transforms like ``x_{-m} + i x_{+m}`` under
     rotations about the edge, so multiplying it by ``W1 + i W2`` is the most general
     equivariant map. Inputs are first scaled by per-edge radial weights, one per
     (m, l_in, channel) and shared by +-m (EquiformerV2). Inputs are either scalars
     (``l_in = 0``: only m = 0 is fed) or every degree up to ``lmax``. Output: ``gates``
-    scalars (E, G) and the order-major message (E, K_out, C), only m = 0 rows when
+    scalars (G, E) and the order-major message (K_out, C, E), only the m = 0 rows when
     ``l_in = 0``.
     """
 
@@ -96,32 +124,90 @@ class SO2Convolution(nn.Module):
         self.register_buffer("radial_index", torch.tensor(share), persistent=False)
         self.radial = radial_mlp(config.radial_basis, config.radial_hidden, len(tied) * C)
 
-    def maps(self) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
-        """What every run of edges shares, built once per layer call: the radial MLP's last
-        layer with one row per input entry (rows tied for +-m), and each order's block
-        matrix ``[[W1, -W2], [W2, W1]]``."""
-        last = self.radial[-1]
-        blocks = [
+    def maps(self) -> ConvMaps:
+        """What every run of edges shares, built once per layer call: the radial MLP's
+        weights, its last layer with one row per input entry (rows tied for +-m), and each
+        order's block matrix ``[[W1, -W2], [W2, W1]]``."""
+        first, _, second, _, last = self.radial
+        blocks = tuple(
             torch.cat([torch.cat([re, -im], 1), torch.cat([im, re], 1)], 0)
             for re, im in zip(self.w_re, self.w_im, strict=True)
-        ]
-        return last.weight[self.radial_index], last.bias[self.radial_index], blocks
+        )
+        radial = (first.weight, first.bias, second.weight, second.bias,
+                  last.weight[self.radial_index], last.bias[self.radial_index])
+        return ConvMaps(radial, self.w0, blocks)
 
-    def forward(
-        self, x: torch.Tensor, emb: torch.Tensor,
-        maps: tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]],
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """``x`` (E, K_in, C) in the edge frame, ``emb`` (E, radial_basis), ``maps`` from
-        :meth:`maps` -> (gates, message)."""
-        E, C = x.shape[0], self.channels
-        radial_weight, radial_bias, blocks = maps
-        scale = F.linear(self.radial[:-1](emb), radial_weight, radial_bias)  # (E, K_in * C)
-        xs = (x.reshape(E, -1) * scale).split(self.chunks, -1)
-        y0 = xs[0] @ self.w0.T
-        gates, ys = y0[:, : self.gates], [y0[:, self.gates :]]
-        # [y_-, y_+] = [x_-, x_+] @ [[W1, W2], [-W2, W1]]^T, i.e. (W1 + iW2)(x_- + ix_+).
-        ys += [xm @ w.T for xm, w in zip(xs[1:], blocks, strict=True)]
-        return gates, torch.cat(ys, -1).view(E, -1, C)
+
+class ConvMaps(NamedTuple):
+    """The weights of one :class:`SO2Convolution`, as plain tensors (:meth:`maps`)."""
+
+    radial: tuple[torch.Tensor, ...]  # w1, b1, w2, b2 and the tied last layer w3, b3
+    w0: torch.Tensor  # order 0: (gates + (lmax + 1) C, (l_in + 1) C)
+    blocks: tuple[torch.Tensor, ...]  # orders m > 0: [[W1, -W2], [W2, W1]]
+
+
+def so2_convolution(
+    x: torch.Tensor, emb: torch.Tensor, maps: ConvMaps, gates: int, chunks: tuple[int, ...]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:class:`SO2Convolution` applied: ``x`` (K_in, C, E) in the edge frame, ``emb``
+    (E, radial_basis); ``chunks`` the rows of each order -> (gates (G, E), message)."""
+    C, E = x.shape[1], x.shape[2]
+    w1, b1, w2, b2, w3, b3 = maps.radial
+    hidden = F.silu(F.linear(F.silu(F.linear(emb, w1, b1)), w2, b2))  # (E, radial_hidden)
+    scale = torch.addmm(b3[:, None], w3, hidden.T)  # (K_in * C, E)
+    xs = (x.reshape(-1, E) * scale).split(chunks, 0)
+    y0 = maps.w0 @ xs[0]
+    # [y_-; y_+] = [[W1, -W2], [W2, W1]] [x_-; x_+], i.e. (W1 + iW2)(x_- + ix_+).
+    ys = [y0[gates:]] + [w @ xm for xm, w in zip(xs[1:], maps.blocks, strict=True)]
+    return y0[:gates], torch.cat(ys, 0).view(-1, C, E)
+
+
+@dataclass(frozen=True)
+class AttentionSizes:
+    """The static sizes of one layer's per-edge work; compiled code is specialised on them,
+    so that layers of the same sizes share it."""
+
+    channels: int
+    heads: int
+    gates: int
+    l_in: int
+    conv_chunks: tuple[int, ...]
+    logit_scale: float
+
+
+def edge_attention(
+    x: torch.Tensor, q: torch.Tensor, src: torch.Tensor, frames: EdgeFrames,
+    emb: torch.Tensor, envelope: torch.Tensor, maps: ConvMaps, sizes: AttentionSizes,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The per-edge work of one layer for a run of ``n`` destination nodes, ``k`` slots each.
+
+    ``x`` (K_in * C, N_src) source features and ``q`` (K * C, n) queries, order-major
+    coefficients and channels first; ``src`` (n * k,) indexes ``x``; ``frames``, ``emb``
+    (n * k, radial_basis) and ``envelope`` (n, k) are the run's slots. Returns the
+    attention-weighted sums of the messages (K * C, n) and of the gate scalars (G, n).
+    Tensors and sizes only, so that ``torch.compile`` can take it alone (e3nn's irreps
+    objects break dynamo's guards) and share it between layers.
+    """
+    n, k = envelope.shape
+    C, H, G = sizes.channels, sizes.heads, sizes.gates
+    x = x.index_select(1, src).view(-1, C, n * k)
+    if sizes.l_in:
+        x = frames.to_edge(x)
+    gates, y = so2_convolution(x, emb, maps, G, sizes.conv_chunks)
+    msg = frames.from_edge(y).view(-1, H, C // H, n, k)  # global frame
+    logits = (msg * q.view(-1, H, C // H, n, 1)).sum((0, 2))  # (H, n, k)
+    alpha = dense_neighbour_softmax(logits * sizes.logit_scale, envelope)
+    total = (msg * alpha[:, None]).sum(-1).view(-1, n)
+    gates = (gates.view(H, G // H, n, k) * alpha[:, None]).sum(-1).view(G, n)
+    return total, gates
+
+
+@cache
+def compiled_edge_attention() -> Callable:
+    """:func:`edge_attention` through ``torch.compile`` (inductor), static shapes: one
+    compilation per :class:`AttentionSizes` and run shape, shared by all layers (the
+    number of source nodes is marked dynamic by the caller)."""
+    return torch.compile(edge_attention)
 
 
 class SO2AttentionLayer(nn.Module):
@@ -157,77 +243,49 @@ class SO2AttentionLayer(nn.Module):
         self.self_interaction = o3.Linear(irreps_node, self.irreps_pre_gate)
         self.norm = EquivariantRMSNorm(self.irreps_pre_gate)
         self.residual = irreps_node == self.hidden
-        self.logit_scale = 1 / math.sqrt(self.hidden.dim / self.heads)  # as per_head_dot
+        self.sizes = AttentionSizes(
+            C, self.heads, self.num_gates, self.l_in, tuple(self.conv.chunks),
+            1 / math.sqrt(self.hidden.dim / self.heads),  # logit scale, as per_head_dot
+        )
+        self.compiled = False  # set_compiled
         self.register_buffer("to_coefficients", coefficient_index(C, lmax), persistent=False)
         self.register_buffer(
             "from_coefficients", torch.argsort(coefficient_index(C, lmax)), persistent=False
         )
 
-    def attend(
-        self, x: torch.Tensor, q: torch.Tensor, src: torch.Tensor, dst: torch.Tensor,
-        rotation: torch.Tensor, emb: torch.Tensor, envelope: torch.Tensor,
-        maps: tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]],
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The per-edge work for the nodes of ``q``: messages, attention, neighbour sums.
-
-        ``x`` (N_src, K_in, C) source features and ``q`` (N, K, H, C/H) queries of the
-        ``N`` destination nodes, channels last; ``src`` indexes ``x``, ``dst`` indexes
-        ``q`` and holds every edge into those nodes; ``rotation`` (E, K, K) per edge
-        (:func:`~riemann.nn.wigner.edge_rotation`); ``maps`` from
-        :meth:`SO2Convolution.maps`. Returns the attention-weighted sums of the messages
-        (N, K * C) and of the gate scalars (N, G). Tensors only, so ``torch.compile`` can
-        take it alone (e3nn's irreps objects break dynamo's guards).
-        """
-        N, C, H = q.shape[0], self.channels, self.heads
-        x = x[src]
-        if self.l_in:
-            x = torch.bmm(rotation, x)  # edge frame, order-major
-        gates, y = self.conv(x, emb, maps)
-        # Back to the global frame: R^T y (only the m = 0 rows exist for scalar inputs).
-        msg = torch.bmm(rotation[:, : y.shape[1]].transpose(1, 2), y)
-        msg = msg.view(-1, q.shape[1], H, C // H)
-        logits = (q[dst] * msg).sum((1, 3))
-        alpha = neighbour_softmax(logits * self.logit_scale, envelope, dst, N)
-        weighted = (msg * alpha[:, None, :, None]).flatten(1)
-        gates = (gates.view(-1, H, self.num_gates // H) * alpha[:, :, None]).flatten(1)
-        total = weighted.new_zeros(N, weighted.shape[1]).index_add_(0, dst, weighted)
-        return total, gates.new_zeros(N, self.num_gates).index_add_(0, dst, gates)
-
-    def attend_in_chunks(
-        self, x: torch.Tensor, q: torch.Tensor, graph: Graph, rotation: torch.Tensor,
-        emb: torch.Tensor, envelope: torch.Tensor, chunks: list[tuple[int, int, int, int]],
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`attend` one run of nodes at a time (:meth:`Graph.node_chunks`): the
-        per-edge intermediates of a run stay in cache instead of streaming through memory,
-        and with ``recompute`` only one run's are held at a time in the backward pass."""
+    def attend_in_runs(self, x: torch.Tensor, q: torch.Tensor, nbrs: Neighbourhood):
+        """:func:`edge_attention` one run of nodes at a time (:meth:`Neighbourhood.runs`):
+        the per-edge intermediates of a run stay in cache instead of streaming through
+        memory, and with ``recompute`` only one run's are held at a time in the backward
+        pass. Returns (K * C, N) message sums and (G, N) gate sums."""
         recompute = self.recompute and torch.is_grad_enabled()
+        attend = compiled_edge_attention() if self.compiled else edge_attention
         maps = self.conv.maps()
+        k = nbrs.envelope.shape[1]
+        if self.compiled:  # one compilation for any number of source nodes
+            torch._dynamo.mark_dynamic(x, 1)
         totals, gate_totals = [], []
-        for n0, n1, e0, e1 in chunks:
-            args = (x, q[n0:n1], graph.src[e0:e1], graph.dst[e0:e1] - n0,
-                    rotation[e0:e1], emb[e0:e1], envelope[e0:e1], maps)
+        for (n0, n1), frames in zip(nbrs.runs(), nbrs.frames, strict=True):
+            e0, e1 = n0 * k, n1 * k
+            args = (x, q[:, n0:n1].contiguous(), nbrs.src[e0:e1], frames, nbrs.emb[e0:e1],
+                    nbrs.envelope[n0:n1], maps, self.sizes)
             if recompute:
-                total, gates = checkpoint(self.attend, *args, use_reentrant=False)
+                total, gates = checkpoint(attend, *args, use_reentrant=False)
             else:
-                total, gates = self.attend(*args)
+                total, gates = attend(*args)
             totals.append(total)
             gate_totals.append(gates)
-        return torch.cat(totals), torch.cat(gate_totals)
+        return torch.cat(totals, 1), torch.cat(gate_totals, 1)
 
-    def forward(
-        self, h: torch.Tensor, graph: Graph, rotation: torch.Tensor, emb: torch.Tensor,
-        envelope: torch.Tensor, chunks: list[tuple[int, int, int, int]] | None = None,
-    ) -> torch.Tensor:
-        """``h`` (N, irreps_node.dim) -> (N, hidden.dim); ``rotation`` (E, K, K) per edge;
-        ``chunks`` from ``graph.node_chunks`` (computed here when not given)."""
-        N, C, H = graph.num_nodes, self.channels, self.heads
-        if chunks is None:
-            chunks = graph.node_chunks(EDGES_PER_CHUNK)
-        x = h.index_select(1, self.to_coefficients[: h.shape[1]]).view(N, -1, C)
-        q = self.query(h).index_select(1, self.to_coefficients).view(N, -1, H, C // H)
-        total, total_gates = self.attend_in_chunks(x, q, graph, rotation, emb, envelope, chunks)
-        coeffs = total.index_select(1, self.from_coefficients)  # e3nn layout of hidden
-        summed = torch.cat([coeffs[:, :C], total_gates, coeffs[:, C:]], -1)  # pre-gate layout
+    def forward(self, h: torch.Tensor, nbrs: Neighbourhood) -> torch.Tensor:
+        """``h`` (N, irreps_node.dim) -> (N, hidden.dim)."""
+        C, N = self.channels, h.shape[0]
+        padding = (0, nbrs.envelope.shape[0] - N)  # up to whole runs (empty nodes)
+        x = h.index_select(1, self.to_coefficients[: h.shape[1]]).T.contiguous()
+        q = F.pad(self.query(h).index_select(1, self.to_coefficients).T, padding)
+        total, total_gates = self.attend_in_runs(x, q, nbrs)
+        coeffs = total[:, :N].T.index_select(1, self.from_coefficients)  # e3nn layout
+        summed = torch.cat([coeffs[:, :C], total_gates[:, :N].T, coeffs[:, C:]], -1)
         out = self.gate(self.norm(self.value(summed) + self.self_interaction(h)))
         return out + h if self.residual else out
 
@@ -239,13 +297,45 @@ class SO2Backbone(LayerStack):
     layer_type = SO2AttentionLayer
 
     def forward_graph(self, features: torch.Tensor, graph: Graph) -> torch.Tensor:
-        rotation = edge_rotation(graph.vec, self.config.max_degree)
-        emb, envelope = self.radial_embedding(graph.length)
-        chunks = graph.node_chunks(EDGES_PER_CHUNK)
+        nbrs = build_neighbourhood(graph, self.config)
         h = self.embed(features)
         for layer in self.layers:
-            h = layer(h, graph, rotation, emb, envelope, chunks)
+            h = layer(h, nbrs)
         return self.readout(h)
+
+
+def build_neighbourhood(graph: Graph, config: BackboneConfig) -> Neighbourhood:
+    """The dense neighbour table of ``graph`` with each slot's frame and radial basis,
+    padded with empty nodes up to whole runs of about ``EDGES_PER_CHUNK`` slots.
+
+    Empty slots point from node 0 along y at twice the radius: a proper frame, and an
+    envelope and radial basis of exactly 0, so they weigh nothing.
+    """
+    slots, src = graph.neighbour_table()
+    k = slots.shape[1]
+    run = max(1, min(EDGES_PER_CHUNK // k, graph.num_nodes))
+    padded = -(-graph.num_nodes // run) * run
+    slots = F.pad(slots, (0, 0, 0, padded - graph.num_nodes), value=-1)
+    src = F.pad(src, (0, 0, 0, padded - graph.num_nodes)).flatten()
+    filled = (slots >= 0).flatten()
+    empty = graph.vec.new_tensor([[0.0, 2 * config.radius, 0.0]])
+    vec = torch.cat([graph.vec, empty])[slots.flatten()]  # slot -1: the last row
+    emb, envelope = RadialEmbedding(config.radius, config.radial_basis)(vec.norm(dim=-1))
+    frames = EdgeFrames.from_vectors(vec, config.max_degree).split(run * k)
+    return Neighbourhood(src, frames, emb, (envelope * filled).view_as(slots), run)
+
+
+def set_compiled(module: nn.Module, enabled: bool = True) -> None:
+    """Run the per-edge work of every SO(2) layer of ``module`` through ``torch.compile``.
+
+    About 15 s of compilation on first use per layer shape (degree, channels, run size),
+    then the rotations and the attention run as a few fused loops instead of dozens of
+    tensor operations; ``python -m riemann.bench --sections compile`` measures both.
+    Needs a C++ compiler at run time.
+    """
+    for layer in module.modules():
+        if isinstance(layer, SO2AttentionLayer):
+            layer.compiled = enabled
 
 
 def set_recompute(module: nn.Module, enabled: bool = True) -> None:

@@ -6,14 +6,15 @@ frame of an edge with direction ``u = (sin b sin a, cos b, sin b cos a)`` is
 ``R = R_y(a) R_x(b)``, which maps the y-axis onto ``u``. A rotation about x is one about y
 conjugated by the fixed quarter turn ``Q`` about z (``Q e_y = e_x``), so
 ``D_l(R) = D_y(a) J_l D_y(b) J_l^T`` with the constant ``J_l = D_l(Q)`` (the "J trick" of
-Pinchon-Hoggan and EquiformerV2). Expanding the products, every entry of ``D_l(R)`` is
-``cos(m_i a) B_ij(b) - sin(m_i a) B_{2l-i,j}(b)`` where ``B(b)`` is linear in
-``cos(k b), sin(k b)``: two small constant matrix products and two elementwise products
-per edge, instead of e3nn's per-edge matrix exponentials (about 15x slower, design.md 8).
+Pinchon-Hoggan and EquiformerV2). :class:`EdgeFrames` applies that product as it stands:
+two products with the constant ``J`` (one matrix for all edges) and two elementwise
+rotations about y, never a per-edge matrix: no matrix exponentials (e3nn's way, about 15x
+slower, design.md 8) and no batch of tiny per-edge matrix products either.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cache
 
 import torch
@@ -43,42 +44,6 @@ def _exact_zeros(t: torch.Tensor) -> torch.Tensor:
     Left in, they become float32 denormals that slow matrix products down 3x.
     """
     return torch.where(t.abs() < 1e-12, torch.zeros_like(t), t)
-
-
-@cache
-def _constants64(lmax: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Constant maps from angle tables to the packed blocks ``D_0, ..., D_lmax``.
-
-    Returns ``beta_map`` (2 lmax + 1, 2 P) and ``alpha_map`` (2 lmax + 1, 2 P), with
-    ``P = sum (2l+1)^2``: ``tb @ beta_map = [B | B with rows flipped]`` and
-    ``ta @ alpha_map = [cos(m_i a) | sin(m_i a)]`` per packed entry (l, i, j), where
-    ``t = [cos(0 t) .. cos(lmax t), sin(1 t) .. sin(lmax t)]``.
-    """
-    L = lmax
-    b_map, bf_map, ca_map, sa_map = [], [], [], []
-    for l in range(L + 1):
-        d = 2 * l + 1
-        J = _j_matrix64(l)
-        m = torch.arange(d) - l
-        B = torch.zeros(2 * L + 1, d, d, dtype=torch.float64)
-        for n in range(d):
-            a = abs(int(m[n]))
-            B[a] += torch.outer(J[:, n], J[:, n])
-            if a:
-                B[L + a] -= int(m[n].sign()) * torch.outer(J[:, n], J[:, 2 * l - n])
-        b_map.append(B.reshape(2 * L + 1, d * d))
-        bf_map.append(B.flip(1).reshape(2 * L + 1, d * d))
-        ca, sa = torch.zeros(2 * L + 1, d, d), torch.zeros(2 * L + 1, d, d)
-        for i in range(d):
-            a = abs(int(m[i]))
-            ca[a, i, :] = 1.0
-            if a:
-                sa[L + a, i, :] = float(m[i].sign())
-        ca_map.append(ca.reshape(2 * L + 1, d * d))
-        sa_map.append(sa.reshape(2 * L + 1, d * d))
-    beta_map = _exact_zeros(torch.cat([torch.cat(b_map, 1), torch.cat(bf_map, 1)], 1))
-    alpha_map = torch.cat([torch.cat(ca_map, 1), torch.cat(sa_map, 1)], 1).double()
-    return beta_map, alpha_map
 
 
 def j_matrix(l: int, dtype: torch.dtype, device: torch.device | str) -> torch.Tensor:
@@ -112,29 +77,6 @@ def edge_angles(vec: torch.Tensor, eps: float = 1e-12) -> tuple[torch.Tensor, ..
     return cos_a, sin_a, y.clamp(-1.0, 1.0), torch.where(polar, torch.zeros_like(rho), rho)
 
 
-def packed_wigner(vec: torch.Tensor, lmax: int) -> torch.Tensor:
-    """``D_l(R_e)`` for l = 0..lmax packed row-major: (E, sum_l (2l+1)^2).
-
-    ``R_e`` maps the y-axis onto ``vec_e / |vec_e|``; ``D^T x`` expresses a feature in the
-    edge frame. The packed block of degree l starts at ``sum_{k<l} (2k+1)^2``.
-    """
-    cos_a, sin_a, cos_b, sin_b = edge_angles(vec)
-    beta_map, alpha_map = (t.to(vec) for t in _constants64(lmax))
-    b, b_flip = (multiple_angles(cos_b, sin_b, lmax) @ beta_map).chunk(2, -1)
-    ca, sa = (multiple_angles(cos_a, sin_a, lmax) @ alpha_map).chunk(2, -1)
-    return ca * b - sa * b_flip
-
-
-def edge_frame_wigner(vec: torch.Tensor, lmax: int) -> list[torch.Tensor]:
-    """``D_l(R_e)`` for l = 0..lmax, each (E, 2l+1, 2l+1) (views of :func:`packed_wigner`)."""
-    packed = packed_wigner(vec, lmax)
-    sizes = [(2 * l + 1) ** 2 for l in range(lmax + 1)]
-    return [
-        block.view(-1, 2 * l + 1, 2 * l + 1)
-        for l, block in enumerate(packed.split(sizes, -1))
-    ]
-
-
 @cache
 def order_major_layout(lmax: int) -> tuple[tuple[int, int], ...]:
     """``(l, m)`` of each coefficient, grouped by order: m = 0 (l = 0..lmax), then for each
@@ -145,27 +87,130 @@ def order_major_layout(lmax: int) -> tuple[tuple[int, int], ...]:
     return tuple(layout)
 
 
+
+
 @cache
-def _rotation_scatter_index(lmax: int) -> torch.Tensor:
-    """Where each packed entry (l, i, j) of D goes in the flat (K, K) rotation matrix."""
-    row = {lm: r for r, lm in enumerate(order_major_layout(lmax))}
-    K = (lmax + 1) ** 2
-    index = []
+def _frame_constants64(lmax: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """In order-major layout: ``J`` (K, K) (block-diagonal ``J_l``), each row's partner
+    ``(l, -m)`` (K,), and the map (2 lmax + 1, 2K) from :func:`multiple_angles` to the
+    row tables ``[cos(m_r t) | sin(m_r t)]``."""
+    layout = order_major_layout(lmax)
+    row = {lm: r for r, lm in enumerate(layout)}
+    K = len(layout)
+    J = torch.zeros(K, K, dtype=torch.float64)
     for l in range(lmax + 1):
+        Jl = _j_matrix64(l)
         for i in range(2 * l + 1):
-            for j in range(2 * l + 1):  # D[i, j] multiplies input i into edge-frame order j
-                index.append(row[l, j - l] * K + l * l + i)
-    return torch.tensor(index)
+            for j in range(2 * l + 1):
+                J[row[l, i - l], row[l, j - l]] = Jl[i, j]
+    partner = torch.tensor([row[l, -m] for l, m in layout])
+    tables = torch.zeros(2 * lmax + 1, 2 * K, dtype=torch.float64)
+    for r, (_, m) in enumerate(layout):
+        tables[abs(m), r] = 1.0
+        if m:
+            tables[lmax + abs(m), K + r] = 1.0 if m > 0 else -1.0
+    return J, partner, tables
 
 
-def edge_rotation(vec: torch.Tensor, lmax: int) -> torch.Tensor:
-    """Per-edge rotation into the edge frame, in order-major layout: (E, K, K), K = (lmax+1)^2.
+@dataclass
+class EdgeFrames:
+    """The rotation of every edge into its frame, kept as angle tables, not matrices.
 
-    ``R @ x`` maps coefficients ``x`` (E, K, C), degree-major (e3nn order within a degree),
-    to the edge frame in :func:`order_major_layout` order; ``R^T @ y`` maps back.
+    Features here are (K, C, E): order-major coefficients (:func:`order_major_layout`),
+    channels, edges last, so that every step below is one large operation. With
+    ``D(R_e) = D_y(a) J D_y(b) J^T`` (module docstring), a feature enters the edge frame as
+    ``D(R_e)^T x = J D_y(-b) J^T D_y(-a) x``: two products with the constant ``J`` shared by
+    all edges, and two elementwise rotations about y, ``D_y(t) x = cos(m t) x - sin(m t)
+    x[partner]``. That is 4 K floats of tables per edge instead of a (K, K) matrix (0.4 kB
+    instead of 2.5 kB at degree 4) and no batch of tiny matrix products.
     """
-    K = (lmax + 1) ** 2
-    packed = packed_wigner(vec, lmax)
-    index = _rotation_scatter_index(lmax).to(vec.device)
-    rotation = packed.new_zeros(vec.shape[0], K * K).index_copy_(1, index, packed)
-    return rotation.view(-1, K, K)
+
+    cos_a: torch.Tensor  # (K, 1, E): cos(m_r a) of each row r and edge
+    sin_a: torch.Tensor  # (K, 1, E): sin(m_r a), signed by m_r
+    cos_b: torch.Tensor
+    sin_b: torch.Tensor
+    j: torch.Tensor  # (K, K) constant
+    partner: torch.Tensor  # (K,) row of (l, -m)
+    pattern: tuple  # partners and nonzeros of J and J^T as Python constants (compiled path)
+
+    @classmethod
+    def from_vectors(cls, vec: torch.Tensor, lmax: int) -> EdgeFrames:
+        """Frames of edges ``vec`` (E, 3): ``R_e`` maps the y-axis onto ``vec_e / |vec_e|``."""
+        J, partner, tables = _frame_constants64(lmax)
+        tables = tables.to(vec)
+        cos_a, sin_a, cos_b, sin_b = edge_angles(vec)
+        rows = [(multiple_angles(c, s, lmax) @ tables).T.contiguous().unsqueeze(1).chunk(2)
+                for c, s in ((cos_a, sin_a), (cos_b, sin_b))]
+        return cls(*rows[0], *rows[1], J.to(vec), partner.to(vec.device), _sparse_pattern(lmax))
+
+    def split(self, edges: int) -> list[EdgeFrames]:
+        """The frames of consecutive runs of ``edges`` edges, each contiguous (so that
+        compiled code sees the same strides for every run and every graph)."""
+        tables = (t.split(edges, -1) for t in (self.cos_a, self.sin_a, self.cos_b, self.sin_b))
+        return [EdgeFrames(*(t.contiguous() for t in run), self.j, self.partner, self.pattern)
+                for run in zip(*tables, strict=True)]
+
+    def _about_y(self, x: torch.Tensor, cos: torch.Tensor, sin: torch.Tensor, sign: float):
+        """``D_y(sign * t) x`` for x (K', C, E), rows the first K' of the layout."""
+        rows = x.shape[0]
+        partner = x.index_select(0, self.partner[:rows])
+        return torch.addcmul(x * cos[:rows], partner, sin[:rows], value=-sign)
+
+    def _j(self, x: torch.Tensor, transpose: bool) -> torch.Tensor:
+        """``J x`` or ``J^T x`` for x (K', C, E) (first K' rows) -> (K, C, E)."""
+        j = self.j.T if transpose else self.j
+        return (j[:, : x.shape[0]] @ x.flatten(1)).view(j.shape[0], *x.shape[1:])
+
+    def to_edge(self, x: torch.Tensor) -> torch.Tensor:
+        """Global-frame features (K, C, E) -> the same in each edge's frame."""
+        if torch.compiler.is_compiling():
+            rows = self._rows_about_y(list(x.unbind(0)), self.cos_a, self.sin_a, -1.0)
+            rows = self._rows_j(rows, transpose=True)
+            rows = self._rows_about_y(rows, self.cos_b, self.sin_b, -1.0)
+            return torch.stack(self._rows_j(rows, transpose=False))
+        x = self._j(self._about_y(x, self.cos_a, self.sin_a, -1.0), transpose=True)
+        return self._j(self._about_y(x, self.cos_b, self.sin_b, -1.0), transpose=False)
+
+    def from_edge(self, y: torch.Tensor) -> torch.Tensor:
+        """Edge-frame features (K', C, E), the first K' rows of the layout (the rest zero)
+        -> (K, C, E) in the global frame. ``K' = lmax + 1`` are the m = 0 rows."""
+        if torch.compiler.is_compiling():
+            rows = self._rows_j(list(y.unbind(0)), transpose=True)
+            rows = self._rows_j(self._rows_about_y(rows, self.cos_b, self.sin_b, 1.0), False)
+            return torch.stack(self._rows_about_y(rows, self.cos_a, self.sin_a, 1.0))
+        y = self._j(y, transpose=True)
+        y = self._j(self._about_y(y, self.cos_b, self.sin_b, 1.0), transpose=False)
+        return self._about_y(y, self.cos_a, self.sin_a, 1.0)
+
+    # Under torch.compile the same steps are written out row by row, over the nonzeros of
+    # J only (45 of 625 at degree 4), so that inductor fuses each rotation into one loop
+    # over (C, E) instead of dense products of J: 2.5x faster per run of edges than the
+    # eager form, measured by ``python -m riemann.bench --sections compile``.
+    def _rows_about_y(self, rows: list[torch.Tensor], cos: torch.Tensor, sin: torch.Tensor,
+                      sign: float) -> list[torch.Tensor]:
+        partner = self.pattern[0]
+        return [cos[r] * rows[r] - sign * sin[r] * rows[partner[r]] for r in range(len(rows))]
+
+    def _rows_j(self, rows: list[torch.Tensor], transpose: bool) -> list[torch.Tensor]:
+        pattern = self.pattern[2 if transpose else 1]
+        out = []
+        for terms in pattern:
+            products = [w * rows[s] for s, w in terms if s < len(rows)]
+            out.append(sum(products[1:], products[0]) if products else rows[0] * 0.0)
+        return out
+
+
+@cache
+def _sparse_pattern(lmax: int) -> tuple[tuple[int, ...], tuple, tuple]:
+    """For the order-major layout: each row's partner, and the nonzeros ``(column,
+    weight)`` of each row of J and of J^T, as Python constants."""
+    J, partner, _ = _frame_constants64(lmax)
+    K = len(partner)
+
+    def rows(m: torch.Tensor) -> tuple:
+        return tuple(
+            tuple((int(s), float(m[r, s])) for s in torch.nonzero(m[r]).flatten())
+            for r in range(K)
+        )
+
+    return tuple(partner.tolist()), rows(J), rows(J.T)
