@@ -9,7 +9,7 @@ ratio is side by side):
 3. the whole policy's ``predict`` (pre-processing included) on a raw 8192-point scene
    at the paper and the CPU presets, and paper-preset training memory at batch size 4;
 4. the other costs: crop, voxel grid, farthest-point sampling, radius graph, ROI crop,
-   edge rotations, the allocator setting, ``torch.compile`` of the so2 layer, and the
+   edge frames, the allocator setting, ``torch.compile`` of the so2 per-edge work, and the
    size of the runs the so2 layers split their per-edge work into.
 
 Peak memory is the peak resident set of a fresh subprocess (default allocator) above
@@ -48,7 +48,7 @@ from riemann.data.synthetic import synthetic_demo
 from riemann.model import RiEMannPolicy, policy_loss
 from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_graph, so2
 from riemann.nn.layers import RadialEmbedding
-from riemann.nn.so2 import SO2AttentionLayer, set_recompute
+from riemann.nn.so2 import SO2AttentionLayer, set_compiled, set_recompute
 from riemann.nn.tp import AttentionLayer
 from riemann.nn.wigner import EdgeFrames
 
@@ -296,11 +296,11 @@ class Report:
         self.add("| " + " | ".join(row) + " |")
 
 
-def _ratio(tp: Timing, so2: Timing) -> str:
-    """tp/so2 of the wall times (and of the CPU times)."""
-    if not (tp.runs and so2.runs) or tp.skipped or so2.skipped:
+def _ratio(slow: Timing, fast: Timing) -> str:
+    """slow/fast of the wall times (and of the CPU times)."""
+    if not (slow.runs and fast.runs) or slow.skipped or fast.skipped:
         return "-"
-    return f"{tp.median / so2.median:.1f}x ({tp.cpu / so2.cpu:.1f}x)"
+    return f"{slow.median / fast.median:.1f}x ({slow.cpu / fast.cpu:.1f}x)"
 
 
 def machine_name() -> str:
@@ -444,28 +444,35 @@ def bench_other_costs(report: Report, args) -> None:
 
 
 def bench_compile(report: Report, args) -> None:
-    report.add(f"## torch.compile of the so2 layer's per-edge part (`attend`, "
-               f"L={args.layer_degree}, {args.layer_points} points, fwd+bwd, ms)", "")
-    step, layer, _ = _layer_step("so2", args.layer_points, args.layer_degree)
-    eager = layer.attend
-    start = time.perf_counter()
-    try:
-        layer.attend = torch.compile(eager, dynamic=True)
-        step()
-    except Exception as e:  # noqa: BLE001 - report why, keep the other tables
-        report.add(f"torch.compile failed: {type(e).__name__}: {str(e).splitlines()[0]}", "")
-        return
-    compile_s = time.perf_counter() - start
-    compiled = layer.attend
+    """so2 ``predict`` with the per-edge work eager and through ``torch.compile``."""
+    report.add(f"## torch.compile of the so2 per-edge work (`so2.set_compiled`): `predict` on "
+               f"a raw {args.scene_points}-point scene (ms, runs interleaved)", "")
+    xyz, rgb, _ = scene(args.scene_points, spacing=None)
+    rows = []
+    for preset in args.presets:
+        torch.manual_seed(0)
+        policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
+        eager = policy.predict(xyz, rgb)["pose"]
+        start = time.perf_counter()
+        try:
+            set_compiled(policy, True)
+            compiled = policy.predict(xyz, rgb)["pose"]
+        except Exception as e:  # noqa: BLE001 - report why, keep the other tables
+            report.add(f"torch.compile failed: {type(e).__name__}: {str(e).splitlines()[0]}", "")
+            return
+        first = time.perf_counter() - start
+        gap = float(np.abs(eager - compiled).max())
 
-    def run(fn):
-        layer.attend = fn
-        step()
+        def run(enabled: bool, p=policy) -> None:
+            set_compiled(p, enabled)
+            p.predict(xyz, rgb)
 
-    t = _interleaved({"eager": lambda: run(eager), "compiled": lambda: run(compiled)},
-                     args.repeats)
-    report.table(["eager", "compiled", "first compiled call (s)"],
-                 [[t["eager"].text(), t["compiled"].text(), f"{compile_s:.1f}"]])
+        t = _interleaved({"eager": lambda r=run: r(False), "compiled": lambda r=run: r(True)},
+                         args.repeats)
+        rows.append([preset, t["eager"].text(), t["compiled"].text(),
+                     _ratio(t["eager"], t["compiled"]), f"{first:.0f}", f"{gap:.1e}"])
+    report.table(["preset", "eager", "compiled", "eager/compiled", "first compiled call (s)",
+                  "largest pose difference"], rows)
 
 
 def bench_chunks(report: Report, args) -> None:
@@ -485,7 +492,7 @@ def bench_chunks(report: Report, args) -> None:
         with torch.no_grad():
             policy.saliency(points.xyz, points.features(torch.float32), points.batch)
 
-    sizes = {f"{n}{' (default)' if n == default else ''}": n for n in (2048, 4096, 8192, 16384)}
+    sizes = {f"{n}{' (default)' if n == default else ''}": n for n in (512, 1024, 2048, 4096)}
     sizes["one run"] = edges
     try:
         t = _interleaved({k: lambda n=n: forward(n) for k, n in sizes.items()}, args.repeats)

@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # System libraries: open3d needs libusb/libGL/libgomp; SAPIEN renders on a CPU
-# through Mesa's lavapipe, which needs Mesa >= 23 (bookworm-backports on Debian 12).
+# through Mesa's lavapipe, which needs Mesa >= 23 (bookworm-backports on Debian 12);
+# torch.compile (so2.set_compiled) builds C++ at run time with g++ and Python's headers.
 set -euo pipefail
-command -v apt-get >/dev/null || { echo "no apt-get: install libusb-1.0, libGL, libgomp and a Vulkan driver by hand" >&2; exit 0; }
+command -v apt-get >/dev/null || { echo "no apt-get: install libusb-1.0, libGL, libgomp, a Vulkan driver (and g++ for torch.compile) by hand" >&2; exit 0; }
 sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
 
 missing=()
-for p in libusb-1.0-0 libgl1 libgomp1 libegl1; do
+for p in libusb-1.0-0 libgl1 libgomp1 libegl1 g++ python3-dev; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 

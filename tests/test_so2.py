@@ -106,6 +106,51 @@ def test_messages_of_order_zero_rotate_back_as_zero_padded_ones():
     assert torch.allclose(frames.from_edge(frames.to_edge(y)), y, atol=1e-12)
 
 
+def test_rotations_written_out_for_torch_compile_match_the_eager_ones():
+    """Under torch.compile the rotations run row by row over J's nonzeros; dynamo's eager
+    backend runs that form without compiling C++."""
+    lmax, C = 4, 3
+    frames = EdgeFrames.from_vectors(_directions(20, seed=4), lmax)
+    x = torch.randn((lmax + 1) ** 2, C, 23)
+    to_edge = torch.compile(frames.to_edge, backend="eager", fullgraph=True)
+    from_edge = torch.compile(frames.from_edge, backend="eager", fullgraph=True)
+    torch.testing.assert_close(to_edge(x), frames.to_edge(x), rtol=0, atol=1e-12)
+    torch.testing.assert_close(from_edge(x), frames.from_edge(x), rtol=0, atol=1e-12)
+    m0 = x[: lmax + 1]
+    torch.testing.assert_close(from_edge(m0), frames.from_edge(m0), rtol=0, atol=1e-12)
+
+
+def _compiled_outputs(net, pos, feats, monkeypatch, backend):
+    """The backbone's outputs with its per-edge work eager, then through torch.compile."""
+    monkeypatch.setattr(so2, "compiled_edge_attention",
+                        lambda: torch.compile(so2.edge_attention, backend=backend))
+    eager = net(pos, feats)
+    so2.set_compiled(net)
+    return eager, net(pos, feats)
+
+
+def test_compiled_layers_give_the_eager_outputs_and_gradients(monkeypatch):
+    config = BackboneConfig(layers=2, max_degree=3, channels=4, radius=0.4, max_neighbors=8)
+    net = build_backbone("so2", "4x0e", "1x0e + 1x1e", config).double()
+    pos, feats = torch.rand(40, 3), torch.randn(40, 4, requires_grad=True)
+    outputs = _compiled_outputs(net, pos, feats, monkeypatch, backend="eager")
+    torch.testing.assert_close(outputs[1], outputs[0], rtol=0, atol=1e-12)
+    eager, compiled = (torch.autograd.grad(out.square().sum(), feats)[0] for out in outputs)
+    torch.testing.assert_close(compiled, eager, rtol=0, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_inductor_compiled_layers_give_the_eager_outputs(monkeypatch):
+    """The C++ that inductor generates for the per-edge work (about a minute to compile)."""
+    torch.set_default_dtype(torch.float32)
+    config = BackboneConfig(layers=2, max_degree=2, channels=4, radius=0.4, max_neighbors=8)
+    net = build_backbone("so2", "4x0e", "1x0e + 1x1e", config)
+    pos, feats = torch.rand(60, 3), torch.randn(60, 4)
+    with torch.no_grad():
+        eager, compiled = _compiled_outputs(net, pos, feats, monkeypatch, backend="inductor")
+    torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-5)
+
+
 def test_coefficient_index_is_a_permutation_to_order_major_channels_last():
     C, lmax = 3, 2
     index = coefficient_index(C, lmax)
