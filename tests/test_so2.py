@@ -221,9 +221,10 @@ def test_runs_of_nodes_give_the_same_outputs_and_gradients(monkeypatch, recomput
     config = BackboneConfig(layers=2, max_degree=2, channels=4, radius=0.4, max_neighbors=8,
                             recompute=recompute)
     net = build_backbone("so2", "4x0e", "1x0e + 1x1e", config).double()
-    pos, feats = torch.rand(60, 3), torch.randn(60, 4)
+    torch.manual_seed(0)
+    pos, feats = torch.rand(60, 3) * 1.2, torch.randn(60, 4)  # 1 to 8 neighbours
     results = []
-    for edges_per_chunk in (10**6, 37):  # one run, then runs of about 37 edges
+    for edges_per_chunk in (10**6, 37):  # one run, then runs of about 37 slots
         monkeypatch.setattr(so2, "EDGES_PER_CHUNK", edges_per_chunk)
         net.zero_grad()
         out = net(pos, feats)
@@ -231,7 +232,10 @@ def test_runs_of_nodes_give_the_same_outputs_and_gradients(monkeypatch, recomput
         results.append([out.detach()] + [p.grad.clone() for p in net.parameters()
                                          if p.grad is not None])
     graph = radius_graph(pos, config.radius, config.max_neighbors)
-    assert len(so2.build_neighbourhood(graph, config).runs()) > 5
+    runs = so2.build_neighbourhood(graph, config).runs
+    assert len(runs) > 5 and len({run.envelope.shape[1] for run in runs}) > 2
+    degree = torch.bincount(graph.dst, minlength=60)
+    assert degree.min() <= 2 and degree.max() == config.max_neighbors
     for a, b in zip(*results, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12)
 

@@ -70,22 +70,25 @@ def coefficient_index(channels: int, lmax: int) -> torch.Tensor:
 
 
 @dataclass
+class Run:
+    """``n`` destination nodes whose incoming edges are processed together, in ``k`` slots
+    each (the largest in-degree among them; empty slots weigh nothing)."""
+
+    nodes: torch.Tensor  # (n,) destination nodes, N for padding
+    src: torch.Tensor  # (n * k,) source node of each slot
+    frames: EdgeFrames  # of the n * k slots
+    emb: torch.Tensor  # (n * k, radial_basis)
+    envelope: torch.Tensor  # (n, k), 0 in empty slots
+
+
+@dataclass
 class Neighbourhood:
     """What every layer of one network shares, built once per graph
-    (:func:`build_neighbourhood`): the source of each of the k neighbour slots of every
-    node, their frames and radial embeddings, in runs of ``nodes_per_run`` nodes (the
-    last ones empty padding)."""
+    (:func:`build_neighbourhood`): runs of equally many nodes, taken in order of
+    decreasing in-degree, and where each node's result lands in their concatenation."""
 
-    src: torch.Tensor  # (N * k,) source node of each slot
-    frames: list[EdgeFrames]  # of each run's slots
-    emb: torch.Tensor  # (N * k, radial_basis)
-    envelope: torch.Tensor  # (N, k), 0 in empty slots
-    nodes_per_run: int
-
-    def runs(self) -> list[tuple[int, int]]:
-        """``(first, end)`` node of each run; all runs have the same size."""
-        step = self.nodes_per_run
-        return [(n, n + step) for n in range(0, self.envelope.shape[0], step)]
+    runs: list[Run]
+    position: torch.Tensor  # (N,) column of each node in the concatenated runs
 
 
 class SO2Convolution(nn.Module):
@@ -253,39 +256,40 @@ class SO2AttentionLayer(nn.Module):
             "from_coefficients", torch.argsort(coefficient_index(C, lmax)), persistent=False
         )
 
-    def attend_in_runs(self, x: torch.Tensor, q: torch.Tensor, nbrs: Neighbourhood):
-        """:func:`edge_attention` one run of nodes at a time (:meth:`Neighbourhood.runs`):
-        the per-edge intermediates of a run stay in cache instead of streaming through
-        memory, and with ``recompute`` only one run's are held at a time in the backward
-        pass. Returns (K * C, N) message sums and (G, N) gate sums."""
+    def attend_in_runs(
+        self, x: torch.Tensor, q: torch.Tensor, nbrs: Neighbourhood
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:func:`edge_attention` one run of nodes at a time (:class:`Neighbourhood`): the
+        per-edge intermediates of a run stay in cache instead of streaming through memory,
+        and with ``recompute`` only one run's are held at a time in the backward pass.
+        Returns (K * C, N) message sums and (G, N) gate sums."""
         recompute = self.recompute and torch.is_grad_enabled()
         attend = compiled_edge_attention() if self.compiled else edge_attention
         maps = self.conv.maps()
-        k = nbrs.envelope.shape[1]
         if self.compiled:  # one compilation for any number of source nodes
             torch._dynamo.mark_dynamic(x, 1)
+        q = F.pad(q, (0, 1))  # padding nodes (index N) query with zeros
         totals, gate_totals = [], []
-        for (n0, n1), frames in zip(nbrs.runs(), nbrs.frames, strict=True):
-            e0, e1 = n0 * k, n1 * k
-            args = (x, q[:, n0:n1].contiguous(), nbrs.src[e0:e1], frames, nbrs.emb[e0:e1],
-                    nbrs.envelope[n0:n1], maps, self.sizes)
+        for run in nbrs.runs:
+            args = (x, q.index_select(1, run.nodes), run.src, run.frames, run.emb,
+                    run.envelope, maps, self.sizes)
             if recompute:
                 total, gates = checkpoint(attend, *args, use_reentrant=False)
             else:
                 total, gates = attend(*args)
             totals.append(total)
             gate_totals.append(gates)
-        return torch.cat(totals, 1), torch.cat(gate_totals, 1)
+        return (torch.cat(totals, 1).index_select(1, nbrs.position),
+                torch.cat(gate_totals, 1).index_select(1, nbrs.position))
 
     def forward(self, h: torch.Tensor, nbrs: Neighbourhood) -> torch.Tensor:
         """``h`` (N, irreps_node.dim) -> (N, hidden.dim)."""
-        C, N = self.channels, h.shape[0]
-        padding = (0, nbrs.envelope.shape[0] - N)  # up to whole runs (empty nodes)
+        C = self.channels
         x = h.index_select(1, self.to_coefficients[: h.shape[1]]).T.contiguous()
-        q = F.pad(self.query(h).index_select(1, self.to_coefficients).T, padding)
+        q = self.query(h).index_select(1, self.to_coefficients).T
         total, total_gates = self.attend_in_runs(x, q, nbrs)
-        coeffs = total[:, :N].T.index_select(1, self.from_coefficients)  # e3nn layout
-        summed = torch.cat([coeffs[:, :C], total_gates[:, :N].T, coeffs[:, C:]], -1)
+        coeffs = total.T.index_select(1, self.from_coefficients)  # e3nn layout of hidden
+        summed = torch.cat([coeffs[:, :C], total_gates.T, coeffs[:, C:]], -1)  # pre-gate
         out = self.gate(self.norm(self.value(summed) + self.self_interaction(h)))
         return out + h if self.residual else out
 
@@ -305,24 +309,39 @@ class SO2Backbone(LayerStack):
 
 
 def build_neighbourhood(graph: Graph, config: BackboneConfig) -> Neighbourhood:
-    """The dense neighbour table of ``graph`` with each slot's frame and radial basis,
-    padded with empty nodes up to whole runs of about ``EDGES_PER_CHUNK`` slots.
+    """The runs of ``graph``'s nodes with each slot's source, frame and radial basis.
 
-    Empty slots point from node 0 along y at twice the radius: a proper frame, and an
-    envelope and radial basis of exactly 0, so they weigh nothing.
+    Nodes go in order of decreasing in-degree, in runs of about ``EDGES_PER_CHUNK`` slots
+    at the largest degree; each run has as many slots per node as its own largest degree,
+    so sparse clouds pay for little padding, and the last run is padded with empty nodes
+    so that every run has the same number of nodes. Empty slots point from node 0 along y
+    at twice the radius: a proper frame, and an envelope and radial basis of exactly 0.
     """
-    slots, src = graph.neighbour_table()
-    k = slots.shape[1]
-    run = max(1, min(EDGES_PER_CHUNK // k, graph.num_nodes))
-    padded = -(-graph.num_nodes // run) * run
-    slots = F.pad(slots, (0, 0, 0, padded - graph.num_nodes), value=-1)
-    src = F.pad(src, (0, 0, 0, padded - graph.num_nodes)).flatten()
-    filled = (slots >= 0).flatten()
+    N = graph.num_nodes
+    slots, src = graph.neighbour_table()  # filled from the left
+    slots = F.pad(slots, (0, 0, 0, 1), value=-1)  # row N: a padding node
+    src = F.pad(src, (0, 0, 0, 1))
+    degree = (slots >= 0).sum(1)
+    order = torch.argsort(degree[:N], descending=True, stable=True)
+    size = max(1, min(EDGES_PER_CHUNK // slots.shape[1], N))
+    order = F.pad(order, (0, -N % size), value=N)
+    runs = order.view(-1, size)
+    widths = degree[runs].amax(1).clamp_min(1).tolist()
+    run_slots = [slots[nodes, :k].flatten() for nodes, k in zip(runs, widths, strict=True)]
+    all_slots = torch.cat(run_slots)
     empty = graph.vec.new_tensor([[0.0, 2 * config.radius, 0.0]])
-    vec = torch.cat([graph.vec, empty])[slots.flatten()]  # slot -1: the last row
+    vec = torch.cat([graph.vec, empty])[all_slots]  # slot -1: the last row
     emb, envelope = RadialEmbedding(config.radius, config.radial_basis)(vec.norm(dim=-1))
-    frames = EdgeFrames.from_vectors(vec, config.max_degree).split(run * k)
-    return Neighbourhood(src, frames, emb, (envelope * filled).view_as(slots), run)
+    envelope = envelope * (all_slots >= 0)
+    frames = EdgeFrames.from_vectors(vec, config.max_degree)
+    lengths = [size * k for k in widths]
+    return Neighbourhood(
+        [Run(nodes, src[nodes, :k].flatten(), f, e, v.view(size, k))
+         for nodes, k, f, e, v in zip(runs, widths, frames.split(lengths),
+                                      emb.split(lengths), envelope.split(lengths),
+                                      strict=True)],
+        torch.argsort(order)[:N],
+    )
 
 
 def set_compiled(module: nn.Module, enabled: bool = True) -> None:

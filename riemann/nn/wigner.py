@@ -143,8 +143,8 @@ class EdgeFrames:
                 for c, s in ((cos_a, sin_a), (cos_b, sin_b))]
         return cls(*rows[0], *rows[1], J.to(vec), partner.to(vec.device), _sparse_pattern(lmax))
 
-    def split(self, edges: int) -> list[EdgeFrames]:
-        """The frames of consecutive runs of ``edges`` edges, each contiguous (so that
+    def split(self, edges: list[int]) -> list[EdgeFrames]:
+        """The frames of consecutive runs of ``edges[i]`` edges, each contiguous (so that
         compiled code sees the same strides for every run and every graph)."""
         tables = (t.split(edges, -1) for t in (self.cos_a, self.sin_a, self.cos_b, self.sin_b))
         return [EdgeFrames(*(t.contiguous() for t in run), self.j, self.partner, self.pattern)
