@@ -16,11 +16,11 @@ message itself serves as the key (the query is a learned linear map of the centr
 the neighbour sum (a linear map commutes with it), so no per-edge key/value products.
 
 Per-edge features are (K, C, E): K = (L+1)^2 coefficients in the order-major layout of
-:func:`~riemann.nn.wigner.order_major_layout`, C channels, edges last. Each node's
-incoming edges fill the k slots of a dense table (:meth:`Graph.neighbour_table`), so the
-softmax over neighbours and the neighbour sum are reductions over the last axis, and every
-step (rotations, radial MLP, SO(2) maps) is one large product or elementwise operation
-over a run of edges.
+:func:`~riemann.nn.wigner.order_major_layout`, C channels, edges last. Nodes are taken in runs
+(:func:`build_neighbourhood`) whose incoming edges fill a dense table of k slots per node
+(:meth:`Graph.neighbour_table`), so the softmax over neighbours and the neighbour sum are
+reductions over the last axis, and every step (rotations, radial MLP, SO(2) maps) is one
+large product or elementwise operation over a run of edges.
 """
 
 from __future__ import annotations
@@ -148,6 +148,14 @@ class ConvMaps(NamedTuple):
     w0: torch.Tensor  # order 0: (gates + (lmax + 1) C, (l_in + 1) C)
     blocks: tuple[torch.Tensor, ...]  # orders m > 0: [[W1, -W2], [W2, W1]]
 
+    def flat(self) -> tuple[torch.Tensor, ...]:
+        """All the tensors, in the order :meth:`unflat` reads them."""
+        return (*self.radial, self.w0, *self.blocks)
+
+    @classmethod
+    def unflat(cls, tensors: tuple[torch.Tensor, ...]) -> ConvMaps:
+        return cls(tuple(tensors[:6]), tensors[6], tuple(tensors[7:]))
+
 
 def so2_convolution(
     x: torch.Tensor, emb: torch.Tensor, maps: ConvMaps, gates: int, chunks: tuple[int, ...]
@@ -205,11 +213,25 @@ def edge_attention(
     return total, gates
 
 
+def _attend_run(
+    attend: Callable, run: Run, sizes: AttentionSizes, x: torch.Tensor, q: torch.Tensor,
+    *weights: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``attend`` (eager or compiled :func:`edge_attention`) on one run, with the tensors
+    that need gradients as direct arguments: reentrant checkpointing only sees those, and
+    it is the variant that keeps no per-edge intermediate: on torch 2.13 the paper preset's
+    phi held 0.6 GB after its forward this way, 3.0 GB with the non-reentrant variant and
+    6.1 GB without checkpointing (resident memory)."""
+    return attend(x, q, run.src, run.frames, run.emb, run.envelope, ConvMaps.unflat(weights),
+                  sizes)
+
+
 @cache
 def compiled_edge_attention() -> Callable:
-    """:func:`edge_attention` through ``torch.compile`` (inductor), static shapes: one
-    compilation per :class:`AttentionSizes` and run shape, shared by all layers (the
-    number of source nodes is marked dynamic by the caller)."""
+    """:func:`edge_attention` through ``torch.compile`` (inductor): one compilation per
+    :class:`AttentionSizes` and run shape, shared by all layers (the number of source
+    nodes is marked dynamic by the caller; run widths that vary, in sparse clouds, become
+    dynamic after their second value)."""
     return torch.compile(edge_attention)
 
 
@@ -271,12 +293,12 @@ class SO2AttentionLayer(nn.Module):
         q = F.pad(q, (0, 1))  # padding nodes (index N) query with zeros
         totals, gate_totals = [], []
         for run in nbrs.runs:
-            args = (x, q.index_select(1, run.nodes), run.src, run.frames, run.emb,
-                    run.envelope, maps, self.sizes)
-            if recompute:
-                total, gates = checkpoint(attend, *args, use_reentrant=False)
+            q_run = q.index_select(1, run.nodes)
+            if recompute:  # every tensor that needs a gradient is a direct argument
+                total, gates = checkpoint(_attend_run, attend, run, self.sizes, x, q_run,
+                                          *maps.flat(), use_reentrant=True)
             else:
-                total, gates = attend(*args)
+                total, gates = _attend_run(attend, run, self.sizes, x, q_run, *maps.flat())
             totals.append(total)
             gate_totals.append(gates)
         return (torch.cat(totals, 1).index_select(1, nbrs.position),
@@ -347,10 +369,11 @@ def build_neighbourhood(graph: Graph, config: BackboneConfig) -> Neighbourhood:
 def set_compiled(module: nn.Module, enabled: bool = True) -> None:
     """Run the per-edge work of every SO(2) layer of ``module`` through ``torch.compile``.
 
-    About 15 s of compilation on first use per layer shape (degree, channels, run size),
-    then the rotations and the attention run as a few fused loops instead of dozens of
-    tensor operations; ``python -m riemann.bench --sections compile`` measures both.
-    Needs a C++ compiler at run time.
+    The rotations and the attention then run as a few fused loops instead of dozens of
+    tensor operations: ``predict`` 1.6x faster at the paper preset and 1.2x at the CPU
+    preset (``python -m riemann.bench --sections compile``). Costs up to
+    a minute of compilation on the first call (one per layer shape; inductor caches them
+    on disk) and needs a C++ compiler at run time.
     """
     for layer in module.modules():
         if isinstance(layer, SO2AttentionLayer):

@@ -184,8 +184,9 @@ class EdgeFrames:
 
     # Under torch.compile the same steps are written out row by row, over the nonzeros of
     # J only (45 of 625 at degree 4), so that inductor fuses each rotation into one loop
-    # over (C, E) instead of dense products of J: 2.5x faster per run of edges than the
-    # eager form, measured by ``python -m riemann.bench --sections compile``.
+    # over (C, E) instead of dense products with J: on one run of 1024 edges at degree 4,
+    # 1.3 ms against 2.0 ms for the compiled dense form and 3.2 ms eager (measured once,
+    # by a script that timed SO2 attention on runs of the paper preset's phi).
     def _rows_about_y(self, rows: list[torch.Tensor], cos: torch.Tensor, sin: torch.Tensor,
                       sign: float) -> list[torch.Tensor]:
         partner = self.pattern[0]
