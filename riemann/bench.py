@@ -408,7 +408,7 @@ def bench_training(report: Report, args) -> None:
                f"Paper preset, so2 with `set_recompute`, batch {args.train_batch} of raw "
                f"{args.scene_points}-point scenes (ROI and pooling at the target): {result}. "
                "Without recomputation the per-edge intermediates of all 12 layers are kept "
-               "(about 7 kB per edge and layer at degree 4, see the network table), which "
+               "(about 9 kB per edge and layer at degree 4, see the network table), which "
                "does not fit this machine at batch 4. The tp backbone is not run: its "
                "forward alone takes minutes per scene here.", "")
 

@@ -239,9 +239,9 @@ class SO2AttentionLayer(nn.Module):
     """One equivariant graph-attention layer, ``irreps_node -> hidden``, via SO(2) maps.
 
     With ``recompute`` set (the config's, or :func:`set_recompute`), training keeps none of the
-    per-edge intermediates of :meth:`attend` and recomputes them in the backward pass:
-    about a third more time, and per-edge memory of one layer instead of all of them
-    (30 kB per edge and layer at degree 4, 8 channels, measured by ``riemann.bench``).
+    per-edge intermediates of :func:`edge_attention` and recomputes them, one run at a time,
+    in the backward pass: more time, and instead of about 9 kB per edge and layer at degree
+    4, 8 channels (``riemann.bench``'s network table), one run's intermediates.
     """
 
     def __init__(self, irreps_node: o3.Irreps, config: BackboneConfig):
