@@ -228,16 +228,16 @@ def _layer_step(backbone: str, points: int, degree: int, channels: int = 8):
     graph = radius_graph(torch.as_tensor(xyz), config.radius, config.max_neighbors)
     hidden = hidden_irreps(channels, degree)
     h = torch.randn(graph.num_nodes, hidden.dim, requires_grad=True)
+    embedding = RadialEmbedding(config.radius, config.radial_basis)
     if backbone == "tp":
         layer = AttentionLayer(hidden, config)
         sh = o3.spherical_harmonics(
             list(range(degree + 1)), graph.vec, normalize=True, normalization="component"
         )
-        emb, envelope = RadialEmbedding(config.radius, config.radial_basis)(graph.length)
-        args = (graph, sh, emb, envelope)
+        args = (graph, sh, *embedding(graph.length))
     else:
         layer = SO2AttentionLayer(hidden, config)
-        args = (so2.build_neighbourhood(graph, config),)
+        args = (so2.build_neighbourhood(graph, embedding, degree),)
 
     def step():
         layer(h, *args).square().sum().backward()

@@ -232,7 +232,7 @@ def test_runs_of_nodes_give_the_same_outputs_and_gradients(monkeypatch, recomput
         results.append([out.detach()] + [p.grad.clone() for p in net.parameters()
                                          if p.grad is not None])
     graph = radius_graph(pos, config.radius, config.max_neighbors)
-    runs = so2.build_neighbourhood(graph, config).runs
+    runs = so2.build_neighbourhood(graph, net.radial_embedding, config.max_degree).runs
     assert len(runs) > 5 and len({run.envelope.shape[1] for run in runs}) > 2
     degree = torch.bincount(graph.dst, minlength=60)
     assert degree.min() <= 2 and degree.max() == config.max_neighbors

@@ -108,9 +108,8 @@ class SO2Convolution(nn.Module):
         C, lmax = config.channels, config.max_degree
         if l_in not in (0, lmax):
             raise ValueError(f"SO2Convolution supports l_in = 0 or {lmax}, got {l_in}")
-        self.channels, self.l_in, self.gates = C, l_in, gates
         counts = [l_in + 1] + [l_in - m + 1 for m in range(1, l_in + 1)]  # degrees per order
-        self.chunks = [counts[0] * C] + [2 * n * C for n in counts[1:]]
+        self.chunks = (counts[0] * C, *(2 * n * C for n in counts[1:]))  # rows per order
         self.w0 = nn.Parameter(
             torch.randn(gates + (lmax + 1) * C, counts[0] * C) / math.sqrt(counts[0] * C)
         )
@@ -269,7 +268,7 @@ class SO2AttentionLayer(nn.Module):
         self.norm = EquivariantRMSNorm(self.irreps_pre_gate)
         self.residual = irreps_node == self.hidden
         self.sizes = AttentionSizes(
-            C, self.heads, self.num_gates, self.l_in, tuple(self.conv.chunks),
+            C, self.heads, self.num_gates, self.l_in, self.conv.chunks,
             1 / math.sqrt(self.hidden.dim / self.heads),  # logit scale, as per_head_dot
         )
         self.compiled = False  # set_compiled
@@ -323,21 +322,25 @@ class SO2Backbone(LayerStack):
     layer_type = SO2AttentionLayer
 
     def forward_graph(self, features: torch.Tensor, graph: Graph) -> torch.Tensor:
-        nbrs = build_neighbourhood(graph, self.config)
+        nbrs = build_neighbourhood(graph, self.radial_embedding, self.config.max_degree)
         h = self.embed(features)
         for layer in self.layers:
             h = layer(h, nbrs)
         return self.readout(h)
 
 
-def build_neighbourhood(graph: Graph, config: BackboneConfig) -> Neighbourhood:
-    """The runs of ``graph``'s nodes with each slot's source, frame and radial basis.
+def build_neighbourhood(
+    graph: Graph, radial_embedding: RadialEmbedding, max_degree: int
+) -> Neighbourhood:
+    """The runs of ``graph``'s nodes with each slot's source, frame (up to ``max_degree``)
+    and radial basis.
 
     Nodes go in order of decreasing in-degree, in runs of about ``EDGES_PER_CHUNK`` slots
     at the largest degree; each run has as many slots per node as its own largest degree,
     so sparse clouds pay for little padding, and the last run is padded with empty nodes
-    so that every run has the same number of nodes. Empty slots point from node 0 along y
-    at twice the radius: a proper frame, and an envelope and radial basis of exactly 0.
+    so that every run has the same number of nodes. Empty slots (their source is the node
+    itself, or node 0 for padding nodes) lie along y at twice the radius: a proper frame,
+    and an envelope and radial basis of exactly 0.
     """
     N = graph.num_nodes
     slots, src = graph.neighbour_table()  # filled from the left
@@ -351,11 +354,11 @@ def build_neighbourhood(graph: Graph, config: BackboneConfig) -> Neighbourhood:
     widths = degree[runs].amax(1).clamp_min(1).tolist()
     run_slots = [slots[nodes, :k].flatten() for nodes, k in zip(runs, widths, strict=True)]
     all_slots = torch.cat(run_slots)
-    empty = graph.vec.new_tensor([[0.0, 2 * config.radius, 0.0]])
+    empty = graph.vec.new_tensor([[0.0, 2 * radial_embedding.radius, 0.0]])
     vec = torch.cat([graph.vec, empty])[all_slots]  # slot -1: the last row
-    emb, envelope = RadialEmbedding(config.radius, config.radial_basis)(vec.norm(dim=-1))
+    emb, envelope = radial_embedding(vec.norm(dim=-1))
     envelope = envelope * (all_slots >= 0)
-    frames = EdgeFrames.from_vectors(vec, config.max_degree)
+    frames = EdgeFrames.from_vectors(vec, max_degree)
     lengths = [size * k for k in widths]
     return Neighbourhood(
         [Run(nodes, src[nodes, :k].flatten(), f, e, v.view(size, k))
