@@ -37,6 +37,7 @@ from torch import nn
 from torch.nn import functional as F
 from torch.utils.checkpoint import checkpoint
 
+from riemann.nn import fused
 from riemann.nn.backbone import (
     BackboneConfig,
     LayerStack,
@@ -51,7 +52,7 @@ from riemann.nn.layers import (
     gated_activation,
     radial_mlp,
 )
-from riemann.nn.wigner import EdgeFrames, order_major_layout
+from riemann.nn.wigner import EdgeFrames, frame_constants, order_major_layout
 
 # Edges per run of the per-edge work: a run's intermediates (about 1 kB per edge and
 # tensor at degree 4, 8 channels) then stay in cache;
@@ -89,6 +90,20 @@ class Neighbourhood:
 
     runs: list[Run]
     position: torch.Tensor  # (N,) column of each node in the concatenated runs
+
+
+@dataclass
+class EdgeBlocks:
+    """What the fused inference kernel (:mod:`riemann.nn.fused`) reads, built once per
+    graph (:func:`build_edge_blocks`): each node's incoming edges in blocks of
+    ``fused.LANES`` slots (the last one padded with empty slots of envelope 0), and every
+    per-slot input laid out block by block, so that the kernel reads a block in one go."""
+
+    ptr: torch.Tensor  # (N + 1,) first block of each node
+    src: torch.Tensor  # (blocks, LANES) source of each slot, the node itself in empty ones
+    tables: torch.Tensor  # (blocks, 4K, LANES) EdgeFrames.tables
+    emb: torch.Tensor  # (blocks, radial_basis, LANES)
+    envelope: torch.Tensor  # (blocks, LANES)
 
 
 class SO2Convolution(nn.Module):
@@ -276,6 +291,7 @@ class SO2AttentionLayer(nn.Module):
         self.register_buffer(
             "from_coefficients", torch.argsort(coefficient_index(C, lmax)), persistent=False
         )
+        self.register_buffer("partner", frame_constants(lmax)[1], persistent=False)
 
     def attend_in_runs(
         self, x: torch.Tensor, q: torch.Tensor, nbrs: Neighbourhood
@@ -303,14 +319,33 @@ class SO2AttentionLayer(nn.Module):
         return (torch.cat(totals, 1).index_select(1, nbrs.position),
                 torch.cat(gate_totals, 1).index_select(1, nbrs.position))
 
-    def forward(self, h: torch.Tensor, nbrs: Neighbourhood) -> torch.Tensor:
+    def attend_fused(
+        self, x: torch.Tensor, q: torch.Tensor, edges: EdgeBlocks
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The same sums through the fused kernel, from node-major ``x`` (N_src, K_in * C)
+        and ``q`` (N, K * C): returns (N, K * C) and (N, G). Inference only."""
+        maps = self.conv.maps()
+        first, _, second, _, last = self.conv.radial
+        radial = (first.weight, first.bias, second.weight, second.bias, last.weight, last.bias)
+        return fused.so2_attention(
+            x, q.contiguous(), edges.ptr, edges.src, edges.tables, edges.emb, edges.envelope,
+            tuple(t.contiguous() for t in radial), self.conv.radial_index, maps.w0.contiguous(),
+            tuple(b.contiguous() for b in maps.blocks), self.partner, channels=self.channels,
+            heads=self.heads, gates=self.num_gates, lmax=self.hidden.lmax, l_in=self.l_in,
+            logit_scale=self.sizes.logit_scale,
+        )
+
+    def forward(self, h: torch.Tensor, nbrs: Neighbourhood | EdgeBlocks) -> torch.Tensor:
         """``h`` (N, irreps_node.dim) -> (N, hidden.dim)."""
         C = self.channels
-        x = h.index_select(1, self.to_coefficients[: h.shape[1]]).T.contiguous()
-        q = self.query(h).index_select(1, self.to_coefficients).T
-        total, total_gates = self.attend_in_runs(x, q, nbrs)
-        coeffs = total.T.index_select(1, self.from_coefficients)  # e3nn layout of hidden
-        summed = torch.cat([coeffs[:, :C], total_gates.T, coeffs[:, C:]], -1)  # pre-gate
+        x = h.index_select(1, self.to_coefficients[: h.shape[1]])
+        q = self.query(h).index_select(1, self.to_coefficients)
+        if isinstance(nbrs, EdgeBlocks):
+            total, total_gates = self.attend_fused(x, q, nbrs)
+        else:
+            total, total_gates = (t.T for t in self.attend_in_runs(x.T.contiguous(), q.T, nbrs))
+        coeffs = total.index_select(1, self.from_coefficients)  # e3nn layout of hidden
+        summed = torch.cat([coeffs[:, :C], total_gates, coeffs[:, C:]], -1)  # pre-gate
         out = self.gate(self.norm(self.value(summed) + self.self_interaction(h)))
         return out + h if self.residual else out
 
@@ -320,9 +355,16 @@ class SO2Backbone(LayerStack):
     """Stack of :class:`SO2AttentionLayer` with a linear read-out to ``irreps_out``."""
 
     layer_type = SO2AttentionLayer
+    fused = True  # set_fused
 
     def forward_graph(self, features: torch.Tensor, graph: Graph) -> torch.Tensor:
-        nbrs = build_neighbourhood(graph, self.radial_embedding, self.config.max_degree)
+        """Inference on the CPU goes through the fused kernel where it builds
+        (:mod:`riemann.nn.fused`), training and other devices through the PyTorch path."""
+        inference = not torch.is_grad_enabled() and features.device.type == "cpu"
+        if self.fused and inference and fused.kernel() is not None:
+            nbrs = build_edge_blocks(graph, self.radial_embedding, self.config.max_degree)
+        else:
+            nbrs = build_neighbourhood(graph, self.radial_embedding, self.config.max_degree)
         h = self.embed(features)
         for layer in self.layers:
             h = layer(h, nbrs)
@@ -367,6 +409,46 @@ def build_neighbourhood(
                                       strict=True)],
         torch.argsort(order)[:N],
     )
+
+
+def build_edge_blocks(
+    graph: Graph, radial_embedding: RadialEmbedding, max_degree: int
+) -> EdgeBlocks:
+    """The graph's edges (already sorted by destination) in blocks per node, with each
+    slot's source, frame tables (up to ``max_degree``), radial basis and envelope. Empty
+    slots lie along y at twice the radius, as in :func:`build_neighbourhood`."""
+    lanes, N = fused.LANES, graph.num_nodes
+    nodes = torch.arange(N + 1, device=graph.dst.device)
+    first = torch.searchsorted(graph.dst, nodes)  # first edge into each node
+    blocks = (torch.diff(first) + lanes - 1) // lanes
+    ptr = F.pad(blocks.cumsum(0), (1, 0))
+    owner = torch.repeat_interleave(nodes[:-1], blocks * lanes)  # (slots,)
+    slot = ptr[graph.dst] * lanes + torch.arange(graph.dst.numel(), device=nodes.device)
+    slot = slot - first[graph.dst]
+    src = owner.clone()
+    src[slot] = graph.src
+    vec = graph.vec.new_tensor([0.0, 2 * radial_embedding.radius, 0.0]).repeat(owner.numel(), 1)
+    vec[slot] = graph.vec
+    emb, envelope = radial_embedding(vec.norm(dim=-1))
+    live = torch.zeros_like(envelope, dtype=torch.bool)
+    live[slot] = True
+    count = int(ptr[-1])
+
+    def by_block(t: torch.Tensor) -> torch.Tensor:  # (rows, slots) -> (blocks, rows, LANES)
+        return t.reshape(-1, count, lanes).transpose(0, 1).contiguous()
+
+    return EdgeBlocks(ptr, src.view(count, lanes),
+                      by_block(EdgeFrames.tables(vec, max_degree)), by_block(emb.T),
+                      (envelope * live).view(count, lanes))
+
+
+def set_fused(module: nn.Module, enabled: bool = True) -> None:
+    """Use (the default) or not the fused inference kernel in every so2 backbone of
+    ``module``: ``predict`` on the paper preset 0.0x the time of the PyTorch path
+    (``python -m riemann.bench --sections fused``)."""
+    for backbone in module.modules():
+        if isinstance(backbone, SO2Backbone):
+            backbone.fused = enabled
 
 
 def set_compiled(module: nn.Module, enabled: bool = True) -> None:

@@ -90,7 +90,7 @@ def order_major_layout(lmax: int) -> tuple[tuple[int, int], ...]:
 
 
 @cache
-def _frame_constants64(lmax: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def frame_constants(lmax: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """In order-major layout: ``J`` (K, K) (block-diagonal ``J_l``), each row's partner
     ``(l, -m)`` (K,), and the map (2 lmax + 1, 2K) from :func:`multiple_angles` to the
     row tables ``[cos(m_r t) | sin(m_r t)]``."""
@@ -136,12 +136,18 @@ class EdgeFrames:
     @classmethod
     def from_vectors(cls, vec: torch.Tensor, lmax: int) -> EdgeFrames:
         """Frames of edges ``vec`` (E, 3): ``R_e`` maps the y-axis onto ``vec_e / |vec_e|``."""
-        J, partner, tables = _frame_constants64(lmax)
-        tables = tables.to(vec)
+        J, partner, _ = frame_constants(lmax)
+        tables = cls.tables(vec, lmax).unsqueeze(1).chunk(4)
+        return cls(*tables, J.to(vec), partner.to(vec.device), _sparse_pattern(lmax))
+
+    @staticmethod
+    def tables(vec: torch.Tensor, lmax: int) -> torch.Tensor:
+        """The four tables of edges ``vec`` (E, 3) in one (4K, E) tensor, edges last:
+        ``cos(m_r a)``, ``sin(m_r a)``, ``cos(m_r b)``, ``sin(m_r b)`` (rows r of the layout)."""
+        tables = frame_constants(lmax)[2].to(vec)
         cos_a, sin_a, cos_b, sin_b = edge_angles(vec)
-        rows = [(multiple_angles(c, s, lmax) @ tables).T.contiguous().unsqueeze(1).chunk(2)
-                for c, s in ((cos_a, sin_a), (cos_b, sin_b))]
-        return cls(*rows[0], *rows[1], J.to(vec), partner.to(vec.device), _sparse_pattern(lmax))
+        return torch.cat([tables.T @ multiple_angles(c, s, lmax).T
+                          for c, s in ((cos_a, sin_a), (cos_b, sin_b))])
 
     def split(self, edges: list[int]) -> list[EdgeFrames]:
         """The frames of consecutive runs of ``edges[i]`` edges, each contiguous (so that
@@ -205,7 +211,7 @@ class EdgeFrames:
 def _sparse_pattern(lmax: int) -> tuple[tuple[int, ...], tuple, tuple]:
     """For the order-major layout: each row's partner, and the nonzeros ``(column,
     weight)`` of each row of J and of J^T, as Python constants."""
-    J, partner, _ = _frame_constants64(lmax)
+    J, partner, _ = frame_constants(lmax)
     K = len(partner)
 
     def rows(m: torch.Tensor) -> tuple:

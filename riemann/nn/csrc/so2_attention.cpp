@@ -1,0 +1,403 @@
+// Fused inference kernel of one SO(2) attention layer (riemann/nn/so2.py, edge_attention).
+//
+// Each destination node's incoming edges are processed in blocks of 16 whose buffers stay
+// in the core's L1 cache: gather of the source features, the radial MLP, rotation into
+// each edge's frame (two rotations about y and two sparse products with the constant J),
+// radial scaling, the SO(2) maps, rotation back, attention logits and the weighted sums,
+// with an online softmax across blocks. The PyTorch path streams every one of these steps
+// through memory. Forward only (no autograd): training keeps the PyTorch path. Nodes are
+// split between threads with at::parallel_for.
+//
+// Layouts: a "row" is one order-major coefficient r (riemann.nn.wigner.order_major_layout)
+// and holds C channels; a buffer holds row r, channel c, edge e of the block at
+// (r * C + c) * 16 + e. The per-edge inputs come in the same blocks (block, row, edge), each
+// node's edges padded to whole blocks with empty slots of envelope 0, so that a block's
+// inputs are one contiguous read.
+
+#include <torch/extension.h>
+
+#include <ATen/Parallel.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <type_traits>
+#include <vector>
+
+namespace {
+
+constexpr int64_t W = 16;  // edges per block (lanes)
+
+template <typename T>
+struct Sparse {  // CSR rows of a (K, K) matrix
+  const int64_t* ptr;
+  const int64_t* col;
+  const T* val;
+};
+
+template <typename T>
+struct Layer {
+  const T* x;          // (N_src, K_in * C) source features
+  const T* q;          // (N, K * C) queries
+  const int64_t* ptr;  // (N + 1,) first block of each node
+  const int64_t* src;  // (blocks, W) source of each slot
+  const T* tables;     // (blocks, 4K, W): cos(m a), sin(m a), cos(m b), sin(m b) rows
+  const T* emb;        // (blocks, B, W) radial basis
+  const T* envelope;   // (blocks, W), 0 in empty slots
+  const T *w1, *b1, *w2, *b2, *w3, *b3;  // radial MLP: B -> H1 -> H2 -> R (tied rows)
+  const int64_t* radial_row;  // (K_in * C,) row of the radial output of each input entry
+  const T* w0;                // (G + (L + 1) C, (l_in + 1) C)
+  std::vector<const T*> blocks;  // m = 1..l_in: (2 n_out, 2 n_in)
+  const int64_t* partner;        // (K,)
+  Sparse<T> j, jt;
+  int64_t K, K_in, C, H, G, B, H1, H2, R, lmax, l_in;
+  T logit_scale;
+  T* total;  // (N, K * C)
+  T* gates;  // (N, G)
+};
+
+// Per-thread buffers of one block, and one node's running sums.
+template <typename T>
+struct Workspace {
+  std::vector<T> a, b, y, hidden1, hidden2, scale, partial, weight, total, pooled, peak, sum;
+  explicit Workspace(const Layer<T>& l)
+      : a(l.K * l.C * W), b(l.K * l.C * W), y(l.K * l.C * W), hidden1(l.H1 * W),
+        hidden2(l.H2 * W), scale(l.R * W), partial(l.C * W), weight(l.H * W),
+        total(l.K * l.C * W), pooled(l.H * (l.l_in + 1) * l.C * W), peak(l.H), sum(l.H) {}
+};
+
+// out[r] = sum_s M[r, s] in[s] over rows of C * W entries; `in` has `rows_in` rows.
+template <typename T>
+void sparse_rows(const Sparse<T>& m, int64_t rows_out, int64_t rows_in,
+                 const T* __restrict__ in, T* __restrict__ out, int64_t width) {
+  for (int64_t r = 0; r < rows_out; ++r) {
+    T* o = out + r * width;
+    std::fill(o, o + width, T(0));
+    for (int64_t p = m.ptr[r]; p < m.ptr[r + 1]; ++p) {
+      const int64_t s = m.col[p];
+      if (s >= rows_in) continue;
+      const T w = m.val[p];
+      const T* x = in + s * width;
+#pragma omp simd
+      for (int64_t i = 0; i < width; ++i) o[i] += w * x[i];
+    }
+  }
+}
+
+// out = D_y(sign t) in: cos(m t) in[r] - sign sin(m t) in[partner r], per edge.
+template <typename T>
+void about_y(const int64_t* partner, int64_t rows, int64_t C, const T* __restrict__ cos,
+             const T* __restrict__ sin, T sign, const T* __restrict__ in, T* __restrict__ out) {
+  for (int64_t r = 0; r < rows; ++r) {
+    const T* c_r = cos + r * W;
+    const T* s_r = sin + r * W;
+    for (int64_t c = 0; c < C; ++c) {
+      const T* x = in + (r * C + c) * W;
+      const T* p = in + (partner[r] * C + c) * W;
+      T* o = out + (r * C + c) * W;
+#pragma omp simd
+      for (int64_t e = 0; e < W; ++e) o[e] = c_r[e] * x[e] - sign * s_r[e] * p[e];
+    }
+  }
+}
+
+// out (rows_out, W) = w (rows_out x cols, leading dimension ld) in (cols, W) [+ bias].
+// Eight output rows accumulate in registers.
+template <typename T>
+void dense_rows(const T* __restrict__ w, int64_t ld, int64_t rows_out, int64_t cols,
+                const T* __restrict__ in, T* __restrict__ out,
+                const T* __restrict__ bias = nullptr) {
+  constexpr int64_t RB = 8;
+  int64_t o = 0;
+  for (; o + RB <= rows_out; o += RB) {
+    T acc[RB][W];
+    for (int64_t r = 0; r < RB; ++r)
+      for (int64_t e = 0; e < W; ++e) acc[r][e] = bias ? bias[o + r] : T(0);
+    const T* wo = w + o * ld;
+    for (int64_t i = 0; i < cols; ++i) {
+      const T* x = in + i * W;
+      for (int64_t r = 0; r < RB; ++r) {
+        const T wr = wo[r * ld + i];
+#pragma omp simd
+        for (int64_t e = 0; e < W; ++e) acc[r][e] += wr * x[e];
+      }
+    }
+    for (int64_t r = 0; r < RB; ++r)
+      for (int64_t e = 0; e < W; ++e) out[(o + r) * W + e] = acc[r][e];
+  }
+  for (; o < rows_out; ++o) {
+    T acc[W];
+    for (int64_t e = 0; e < W; ++e) acc[e] = bias ? bias[o] : T(0);
+    for (int64_t i = 0; i < cols; ++i) {
+      const T wi = w[o * ld + i];
+      const T* x = in + i * W;
+#pragma omp simd
+      for (int64_t e = 0; e < W; ++e) acc[e] += wi * x[e];
+    }
+    for (int64_t e = 0; e < W; ++e) out[o * W + e] = acc[e];
+  }
+}
+
+// exp(x) = 2^n exp(r), |r| <= ln(2) / 2, by its Taylor polynomial (relative error below
+// 1e-8 in float and 1e-16 in double): std::exp does not vectorise, and the radial MLP's
+// SiLU needs 64 of them per edge. Inputs are clamped to the finite range of T.
+template <typename T>
+inline T exp_vectorisable(T x) {
+  constexpr bool single = sizeof(T) == 4;
+  constexpr T lo = single ? T(-87) : T(-708), hi = single ? T(88) : T(709);
+  constexpr int terms = single ? 8 : 14;
+  x = std::min(std::max(x, lo), hi);
+  const T n = std::nearbyint(x * T(1.4426950408889634));  // x / ln 2
+  const T r = x - n * T(0.6931471805599453);
+  T p = T(1);
+  for (int k = terms - 1; k >= 1; --k) p = T(1) + p * r / T(k);
+  using Bits = std::conditional_t<single, int32_t, int64_t>;
+  const Bits exponent = (static_cast<Bits>(n) + (single ? 127 : 1023)) << (single ? 23 : 52);
+  T scale;
+  std::memcpy(&scale, &exponent, sizeof(T));
+  return p * scale;
+}
+
+// x <- x * sigmoid(x), in place.
+template <typename T>
+void silu(T* __restrict__ x, int64_t n) {
+#pragma omp simd
+  for (int64_t i = 0; i < n; ++i) x[i] = x[i] / (T(1) + exp_vectorisable(-x[i]));
+}
+
+// The message of each slot of block `blk` (into ws.y, global frame) and the scaled
+// order-0 inputs (left in ws.a).
+template <typename T>
+void block_messages(const Layer<T>& l, int64_t blk, Workspace<T>& ws) {
+  const int64_t K = l.K, C = l.C, in_entries = l.K_in * C, width = C * W;
+  T* a = ws.a.data();
+  T* b = ws.b.data();
+  T* y = ws.y.data();
+  for (int64_t e = 0; e < W; ++e) {  // gather, slots into the last axis
+    const T* x = l.x + l.src[blk * W + e] * in_entries;
+    for (int64_t i = 0; i < in_entries; ++i) a[i * W + e] = x[i];
+  }
+  // Radial MLP of the edge lengths: one weight per (m >= 0, l, channel) input entry.
+  dense_rows(l.w1, l.B, l.H1, l.B, l.emb + blk * l.B * W, ws.hidden1.data(), l.b1);
+  silu(ws.hidden1.data(), l.H1 * W);
+  dense_rows(l.w2, l.H1, l.H2, l.H1, ws.hidden1.data(), ws.hidden2.data(), l.b2);
+  silu(ws.hidden2.data(), l.H2 * W);
+  dense_rows(l.w3, l.H2, l.R, l.H2, ws.hidden2.data(), ws.scale.data(), l.b3);
+  const T* cos_a = l.tables + blk * 4 * K * W;
+  const T* sin_a = cos_a + K * W;
+  const T* cos_b = sin_a + K * W;
+  const T* sin_b = cos_b + K * W;
+  if (l.l_in) {  // into the edge frame: J D_y(-b) J^T D_y(-a) x
+    about_y(l.partner, K, C, cos_a, sin_a, T(-1), a, b);
+    sparse_rows(l.jt, K, K, b, a, width);
+    about_y(l.partner, K, C, cos_b, sin_b, T(-1), a, b);
+    sparse_rows(l.j, K, K, b, a, width);
+  }
+  for (int64_t i = 0; i < in_entries; ++i) {  // radial weights
+    T* __restrict__ x = a + i * W;
+    const T* __restrict__ s = ws.scale.data() + l.radial_row[i] * W;
+#pragma omp simd
+    for (int64_t e = 0; e < W; ++e) x[e] *= s[e];
+  }
+  // SO(2) maps: order 0 (W0's rows after the gates), then each m > 0 block.
+  const int64_t in0 = (l.l_in + 1) * C, out0 = (l.lmax + 1) * C;
+  dense_rows(l.w0 + l.G * in0, in0, out0, in0, a, y);
+  int64_t offset = in0;  // the same in input and output: m > 0 needs l_in = lmax
+  for (int64_t m = 1; m <= l.l_in; ++m) {
+    const int64_t rows = 2 * (l.lmax - m + 1) * C;
+    dense_rows(l.blocks[m - 1], rows, rows, rows, a + offset * W, y + offset * W);
+    offset += rows;
+  }
+  // Back to the global frame: D_y(a) J D_y(b) J^T y.
+  sparse_rows(l.jt, K, l.l_in ? K : l.lmax + 1, y, b, width);
+  about_y(l.partner, K, C, cos_b, sin_b, T(1), b, y);
+  sparse_rows(l.j, K, K, y, b, width);
+  about_y(l.partner, K, C, cos_a, sin_a, T(1), b, y);
+}
+
+// Online softmax: fold one block's messages into the node's running sums.
+template <typename T>
+void accumulate_block(const Layer<T>& l, int64_t n, int64_t blk, Workspace<T>& ws) {
+  const int64_t K = l.K, C = l.C, per_head = C / l.H;
+  const T* q = l.q + n * K * C;
+  const T* y = ws.y.data();
+  const T* envelope = l.envelope + blk * W;
+  std::fill(ws.partial.begin(), ws.partial.end(), T(0));
+  for (int64_t r = 0; r < K; ++r)  // per-channel partial logits: C independent chains
+    for (int64_t c = 0; c < C; ++c) {
+      const T qc = q[r * C + c];
+      const T* __restrict__ msg = y + (r * C + c) * W;
+      T* __restrict__ part = ws.partial.data() + c * W;
+#pragma omp simd
+      for (int64_t e = 0; e < W; ++e) part[e] += qc * msg[e];
+    }
+  for (int64_t h = 0; h < l.H; ++h) {
+    T logits[W];
+    for (int64_t e = 0; e < W; ++e) logits[e] = T(0);
+    for (int64_t c = h * per_head; c < (h + 1) * per_head; ++c)
+      for (int64_t e = 0; e < W; ++e) logits[e] += ws.partial[c * W + e];
+    T peak = ws.peak[h];
+    for (int64_t e = 0; e < W; ++e)
+      if (envelope[e] > 0) peak = std::max(peak, logits[e] * l.logit_scale);
+    const T rescale = std::exp(ws.peak[h] - peak);  // 0 before the first live edge
+    T* weight = ws.weight.data() + h * W;
+    T sum = 0;
+    for (int64_t e = 0; e < W; ++e) {
+      weight[e] = envelope[e] > 0 ? std::exp(logits[e] * l.logit_scale - peak) * envelope[e]
+                                  : T(0);
+      sum += weight[e];
+    }
+    ws.sum[h] = ws.sum[h] * rescale + sum;
+    ws.peak[h] = peak;
+    for (int64_t r = 0; r < K; ++r)
+      for (int64_t c = h * per_head; c < (h + 1) * per_head; ++c) {
+        T* __restrict__ acc = ws.total.data() + (r * C + c) * W;
+        const T* __restrict__ msg = y + (r * C + c) * W;
+#pragma omp simd
+        for (int64_t e = 0; e < W; ++e) acc[e] = acc[e] * rescale + weight[e] * msg[e];
+      }
+    // Gates are linear in the scaled order-0 inputs: pool those, apply W0's gate rows last.
+    const int64_t in0 = (l.l_in + 1) * C;
+    for (int64_t i = 0; l.G && i < in0; ++i) {
+      T* __restrict__ acc = ws.pooled.data() + (h * in0 + i) * W;
+      const T* __restrict__ x = ws.a.data() + i * W;
+#pragma omp simd
+      for (int64_t e = 0; e < W; ++e) acc[e] = acc[e] * rescale + weight[e] * x[e];
+    }
+  }
+}
+
+template <typename T>
+inline T lane_sum(const T* __restrict__ x) {
+  T s = 0;
+#pragma omp simd reduction(+ : s)
+  for (int64_t e = 0; e < W; ++e) s += x[e];
+  return s;
+}
+
+template <typename T>
+void node_attention(const Layer<T>& l, int64_t n, Workspace<T>& ws) {
+  const int64_t C = l.C, KC = l.K * C;
+  const int64_t in0 = (l.l_in + 1) * C, per_head = C / l.H, gates_per_head = l.G / l.H;
+  std::fill(ws.total.begin(), ws.total.end(), T(0));
+  std::fill(ws.pooled.begin(), ws.pooled.end(), T(0));
+  std::fill(ws.peak.begin(), ws.peak.end(), -std::numeric_limits<T>::infinity());
+  std::fill(ws.sum.begin(), ws.sum.end(), T(0));
+  for (int64_t blk = l.ptr[n]; blk < l.ptr[n + 1]; ++blk) {
+    bool live = false;
+    for (int64_t e = 0; e < W; ++e) live |= l.envelope[blk * W + e] > 0;
+    if (!live) continue;  // weighs nothing
+    block_messages(l, blk, ws);
+    accumulate_block(l, n, blk, ws);
+  }
+  T* total = l.total + n * KC;
+  for (int64_t i = 0; i < KC; ++i) {
+    total[i] = lane_sum(ws.total.data() + i * W) / std::max(ws.sum[(i % C) / per_head], T(1e-12));
+  }
+  for (int64_t i = 0; l.G && i < l.H * in0; ++i) ws.pooled[i] = lane_sum(ws.pooled.data() + i * W);
+  for (int64_t g = 0; g < l.G; ++g) {
+    const int64_t h = g / gates_per_head;
+    const T* w = l.w0 + g * in0;
+    const T* pooled = ws.pooled.data() + h * in0;  // the sums, now in the first H * in0
+    T s = 0;
+    for (int64_t i = 0; i < in0; ++i) s += w[i] * pooled[i];
+    l.gates[n * l.G + g] = s / std::max(ws.sum[h], T(1e-12));
+  }
+}
+
+void check(const torch::Tensor& t, const char* name, torch::ScalarType dtype) {
+  TORCH_CHECK(t.device().is_cpu(), "so2_attention: ", name, " must be on the CPU");
+  TORCH_CHECK(t.is_contiguous(), "so2_attention: ", name, " must be contiguous");
+  TORCH_CHECK(t.scalar_type() == dtype, "so2_attention: ", name, " must be ",
+              c10::toString(dtype), ", got ", c10::toString(t.scalar_type()));
+}
+
+template <typename T>
+Sparse<T> sparse(const torch::Tensor& ptr, const torch::Tensor& col, const torch::Tensor& val) {
+  return {ptr.data_ptr<int64_t>(), col.data_ptr<int64_t>(), val.data_ptr<T>()};
+}
+
+}  // namespace
+
+std::vector<torch::Tensor> so2_attention(
+    torch::Tensor x, torch::Tensor q, torch::Tensor ptr, torch::Tensor src, torch::Tensor tables,
+    torch::Tensor emb, torch::Tensor envelope, std::vector<torch::Tensor> radial,
+    torch::Tensor radial_row, torch::Tensor w0, std::vector<torch::Tensor> blocks,
+    torch::Tensor partner, torch::Tensor j_ptr, torch::Tensor j_col, torch::Tensor j_val,
+    torch::Tensor jt_ptr, torch::Tensor jt_col, torch::Tensor jt_val, int64_t channels,
+    int64_t heads, int64_t gates, int64_t lmax, int64_t l_in, double logit_scale) {
+  const auto dtype = x.scalar_type();
+  for (auto [t, name] : {std::pair{&x, "x"}, {&q, "q"}, {&tables, "tables"}, {&emb, "emb"},
+                         {&envelope, "envelope"}, {&w0, "w0"}, {&j_val, "j_val"},
+                         {&jt_val, "jt_val"}})
+    check(*t, name, dtype);
+  for (auto [t, name] : {std::pair{&ptr, "ptr"}, {&src, "src"}, {&radial_row, "radial_row"},
+                         {&partner, "partner"}, {&j_ptr, "j_ptr"}, {&j_col, "j_col"},
+                         {&jt_ptr, "jt_ptr"}, {&jt_col, "jt_col"}})
+    check(*t, name, torch::kLong);
+  TORCH_CHECK(static_cast<int64_t>(blocks.size()) == l_in, "so2_attention: expected ", l_in,
+              " blocks, got ", blocks.size());
+  for (auto& b : blocks) check(b, "blocks", dtype);
+  TORCH_CHECK(radial.size() == 6, "so2_attention: expected 6 radial tensors, got ",
+              radial.size());
+  for (auto& r : radial) check(r, "radial", dtype);
+  const int64_t N = ptr.numel() - 1, K = (lmax + 1) * (lmax + 1), blocks_ = src.size(0);
+  TORCH_CHECK(l_in == 0 || l_in == lmax, "so2_attention: l_in must be 0 or lmax");
+  TORCH_CHECK(heads > 0 && channels % heads == 0 && gates % heads == 0,
+              "so2_attention: channels and gates must split evenly between heads");
+  TORCH_CHECK(src.dim() == 2 && src.size(1) == W && envelope.sizes() == src.sizes(),
+              "so2_attention: src and envelope must be (blocks, ", W, ")");
+  TORCH_CHECK(tables.dim() == 3 && tables.size(0) == blocks_ && tables.size(1) == 4 * K &&
+                  tables.size(2) == W && emb.dim() == 3 && emb.size(0) == blocks_ &&
+                  emb.size(2) == W,
+              "so2_attention: tables must be (blocks, ", 4 * K, ", ", W, "), emb (blocks, B, ",
+              W, ")");
+  auto total = torch::empty({N, K * channels}, x.options());
+  auto gate_sums = torch::empty({N, gates}, x.options());
+  AT_DISPATCH_FLOATING_TYPES(dtype, "so2_attention", [&] {
+    Layer<scalar_t> l;
+    l.x = x.data_ptr<scalar_t>();
+    l.q = q.data_ptr<scalar_t>();
+    l.ptr = ptr.data_ptr<int64_t>();
+    l.src = src.data_ptr<int64_t>();
+    l.tables = tables.data_ptr<scalar_t>();
+    l.emb = emb.data_ptr<scalar_t>();
+    l.envelope = envelope.data_ptr<scalar_t>();
+    l.w1 = radial[0].data_ptr<scalar_t>();
+    l.b1 = radial[1].data_ptr<scalar_t>();
+    l.w2 = radial[2].data_ptr<scalar_t>();
+    l.b2 = radial[3].data_ptr<scalar_t>();
+    l.w3 = radial[4].data_ptr<scalar_t>();
+    l.b3 = radial[5].data_ptr<scalar_t>();
+    l.radial_row = radial_row.data_ptr<int64_t>();
+    l.w0 = w0.data_ptr<scalar_t>();
+    for (auto& b : blocks) l.blocks.push_back(b.data_ptr<scalar_t>());
+    l.partner = partner.data_ptr<int64_t>();
+    l.j = sparse<scalar_t>(j_ptr, j_col, j_val);
+    l.jt = sparse<scalar_t>(jt_ptr, jt_col, jt_val);
+    l.K = K;
+    l.K_in = l_in ? K : 1;
+    l.C = channels;
+    l.H = heads;
+    l.G = gates;
+    l.B = emb.size(1);
+    l.H1 = radial[0].size(0);
+    l.H2 = radial[2].size(0);
+    l.R = radial[4].size(0);
+    l.lmax = lmax;
+    l.l_in = l_in;
+    l.logit_scale = static_cast<scalar_t>(logit_scale);
+    l.total = total.data_ptr<scalar_t>();
+    l.gates = gate_sums.data_ptr<scalar_t>();
+    at::parallel_for(0, N, 16, [&](int64_t begin, int64_t end) {
+      Workspace<scalar_t> ws(l);
+      for (int64_t n = begin; n < end; ++n) node_attention(l, n, ws);
+    });
+  });
+  return {total, gate_sums};
+}
+
+PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
+  m.def("so2_attention", &so2_attention, "Fused SO(2) attention layer, inference only");
+}
