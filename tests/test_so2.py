@@ -170,8 +170,10 @@ def _rigid_motions(count: int, seed: int = 0):
         yield o3.rand_matrix(), torch.randn(3, generator=g)
 
 
+@pytest.mark.parametrize("inference", [False, True], ids=["pytorch", "fused"])
 @pytest.mark.parametrize(("lmax", "heads"), [(1, 1), (2, 2), (3, 1), (4, 2)])
-def test_so2_backbone_is_equivariant_in_float64(lmax, heads):
+def test_so2_backbone_is_equivariant_in_float64(lmax, heads, inference):
+    """With gradients the PyTorch path runs; without, the fused kernel (riemann.nn.fused)."""
     torch.manual_seed(lmax)
     config = BackboneConfig(
         layers=3, max_degree=lmax, channels=4, heads=heads, radius=0.5, max_neighbors=10
@@ -179,13 +181,14 @@ def test_so2_backbone_is_equivariant_in_float64(lmax, heads):
     irreps_out = o3.Irreps([(2, (l, 1)) for l in range(lmax + 1)])
     net = build_backbone("so2", "4x0e", irreps_out, config).double()
     pos, feats = torch.rand(50, 3), torch.randn(50, 4)
-    out = net(pos, feats)
-    for (_, ir), sl in zip(irreps_out, irreps_out.slices(), strict=True):
-        assert out[:, sl].abs().max() > 1e-3, f"degree {ir.l} output is identically zero"
-    D_out = irreps_out.D_from_matrix
-    for R, t in _rigid_motions(5, seed=lmax):
-        moved = net(pos @ R.T + t, feats)
-        assert (moved - out @ D_out(R).T).abs().max() < 1e-6
+    with torch.set_grad_enabled(not inference):
+        out = net(pos, feats)
+        for (_, ir), sl in zip(irreps_out, irreps_out.slices(), strict=True):
+            assert out[:, sl].abs().max() > 1e-3, f"degree {ir.l} output is identically zero"
+        D_out = irreps_out.D_from_matrix
+        for R, t in _rigid_motions(5, seed=lmax):
+            moved = net(pos @ R.T + t, feats)
+            assert (moved - out @ D_out(R).T).abs().max() < 1e-6
 
 
 def test_so2_backbone_handles_batches_and_backward():
