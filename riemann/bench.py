@@ -9,8 +9,13 @@ ratio is side by side):
 3. the whole policy's ``predict`` (pre-processing included) on a raw 8192-point scene
    at the paper and the CPU presets, and paper-preset training memory at batch size 4;
 4. the other costs: crop, voxel grid, farthest-point sampling, radius graph, ROI crop,
-   edge frames, the allocator setting, ``torch.compile`` of the so2 per-edge work, and the
-   size of the runs the so2 layers split their per-edge work into.
+   edge frames, the allocator setting, ``torch.compile`` of the so2 per-edge work, the
+   fused so2 inference kernel against the PyTorch path (1 and ``--threads`` threads), and
+   the size of the runs the so2 layers split their per-edge work into.
+
+so2 inference (every forward without gradients: ``predict``, the forward column of the
+network table) runs through the fused kernel (:mod:`riemann.nn.fused`); forward+backward
+and training through the PyTorch path.
 
 Peak memory is the peak resident set of a fresh subprocess (default allocator) above
 its resident set just before the measured call. Configurations whose forward pass
@@ -46,9 +51,9 @@ from riemann.data.batch import as_point_batch
 from riemann.data.pointcloud import crop_to_cube, farthest_point_indices, voxel_downsample
 from riemann.data.synthetic import synthetic_demo
 from riemann.model import RiEMannPolicy, policy_loss
-from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_graph, so2
+from riemann.nn import BackboneConfig, build_backbone, fused, hidden_irreps, radius_graph, so2
 from riemann.nn.layers import RadialEmbedding
-from riemann.nn.so2 import SO2AttentionLayer, set_compiled, set_recompute
+from riemann.nn.so2 import SO2AttentionLayer, set_compiled, set_fused, set_recompute
 from riemann.nn.tp import AttentionLayer
 from riemann.nn.wigner import EdgeFrames
 
@@ -452,6 +457,7 @@ def bench_compile(report: Report, args) -> None:
     for preset in args.presets:
         torch.manual_seed(0)
         policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
+        set_fused(policy, False)  # compile acts on the PyTorch path
         eager = policy.predict(xyz, rgb)["pose"]
         start = time.perf_counter()
         try:
@@ -475,16 +481,47 @@ def bench_compile(report: Report, args) -> None:
                   "largest pose difference"], rows)
 
 
+def bench_fused(report: Report, args) -> None:
+    """so2 ``predict`` through the fused C++ kernel against the PyTorch path, by threads."""
+    report.add(f"## Fused so2 inference kernel (`riemann.nn.fused`) against the PyTorch path: "
+               f"`predict` on a raw {args.scene_points}-point scene (ms, runs interleaved)", "")
+    if fused.kernel() is None:
+        report.add("The kernel could not be built here (see the warning).", "")
+        return
+    xyz, rgb, _ = scene(args.scene_points, spacing=None)
+    rows = []
+    for preset in args.presets:
+        torch.manual_seed(0)
+        policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
+
+        def run(enabled: bool, p=policy) -> np.ndarray:
+            set_fused(p, enabled)
+            return p.predict(xyz, rgb)["pose"]
+
+        gap = float(np.abs(run(False) - run(True)).max())
+        for threads in sorted({1, args.threads}):
+            torch.set_num_threads(threads)
+            t = _interleaved({"pytorch": lambda r=run: r(False), "fused": lambda r=run: r(True)},
+                             args.repeats)
+            rows.append([preset, str(threads), t["pytorch"].text(), t["fused"].text(),
+                         _ratio(t["pytorch"], t["fused"]), f"{gap:.1e}"])
+        torch.set_num_threads(args.threads)
+    report.table(["preset", "threads", "PyTorch path", "fused", "PyTorch/fused",
+                  "largest pose difference"], rows)
+
+
 def bench_chunks(report: Report, args) -> None:
-    """The so2 saliency network's forward by edges per run (``so2.EDGES_PER_CHUNK``)."""
+    """The so2 saliency network's forward by edges per run (``so2.EDGES_PER_CHUNK``) on
+    the PyTorch path."""
     preset = "paper" if "paper" in args.presets else args.presets[0]
     policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
+    set_fused(policy, False)
     xyz, rgb, _ = scene(args.scene_points, spacing=None)
     cloud = [torch.as_tensor(a, dtype=torch.float32) for a in policy.preprocess(xyz, rgb)]
     points = as_point_batch([cloud[0]], [cloud[1]])
     edges = policy.saliency.build_graph(points.xyz, points.batch).src.numel()
-    report.add(f"## so2 saliency network ({preset} preset, {edges} edges), forward, by edges "
-               "per run of the per-edge work (ms, runs interleaved)", "")
+    report.add(f"## so2 saliency network ({preset} preset, {edges} edges), forward on the "
+               "PyTorch path, by edges per run of the per-edge work (ms, runs interleaved)", "")
     default = so2.EDGES_PER_CHUNK
 
     def forward(size: int) -> None:
@@ -535,6 +572,7 @@ SECTIONS = {
     "networks": bench_networks,
     "allocator": bench_allocator,
     "compile": bench_compile,
+    "fused": bench_fused,
     "chunks": bench_chunks,
 }
 

@@ -103,7 +103,7 @@ def test_kernel_names_the_argument_it_rejects():
     net = build_backbone("so2", "4x0e", "1x0e + 1x1e", config).double()
     pos, feats = _sparse_cloud()
     layer = net.layers[0]
-    edges = so2.build_edge_blocks(radius_graph(pos, 0.35, 8), net.radial_embedding, 1)
+    edges = so2.build_edge_blocks(radius_graph(pos, 0.35, 8), net.radial_embedding)
     x = net.embed(feats).detach()
     q = layer.query(x).index_select(1, layer.to_coefficients).detach()
     with torch.no_grad(), pytest.raises(RuntimeError, match="q must be Double, got Float"):

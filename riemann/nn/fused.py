@@ -77,15 +77,16 @@ def _sparse_j(lmax: int, dtype: torch.dtype) -> tuple[torch.Tensor, ...]:
 
 def so2_attention(
     x: torch.Tensor, q: torch.Tensor, ptr: torch.Tensor, src: torch.Tensor,
-    tables: torch.Tensor, emb: torch.Tensor, envelope: torch.Tensor,
+    vec: torch.Tensor, emb: torch.Tensor, envelope: torch.Tensor,
     radial: tuple[torch.Tensor, ...], radial_row: torch.Tensor, w0: torch.Tensor,
-    blocks: tuple[torch.Tensor, ...], partner: torch.Tensor, *, channels: int, heads: int,
-    gates: int, lmax: int, l_in: int, logit_scale: float,
+    blocks: tuple[torch.Tensor, ...], partner: torch.Tensor, order: torch.Tensor, *,
+    channels: int, heads: int, gates: int, lmax: int, l_in: int, logit_scale: float,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """One layer's attention sums for every node: ``x`` (N_src, K_in C) and ``q`` (N, K C)
     in order-major (coefficient, channel) layout; each node's edges in blocks of LANES
-    slots, its blocks ``ptr[n]:ptr[n + 1]``, with ``src``, ``tables``, ``emb`` and
-    ``envelope`` block by block (:class:`riemann.nn.so2.EdgeBlocks`); ``radial`` the radial
+    slots, its blocks ``ptr[n]:ptr[n + 1]``, with ``src``, ``vec``, ``emb`` and
+    ``envelope`` block by block (:class:`riemann.nn.so2.EdgeBlocks`); ``partner`` and
+    ``order`` the (l, -m) row and the signed m of each order-major row; ``radial`` the radial
     MLP's (w1, b1, w2, b2, w3, b3) and ``radial_row`` (K_in C,) its output row for each
     input entry; ``w0`` and ``blocks`` the SO(2) maps (:class:`riemann.nn.so2.ConvMaps`).
     Returns (N, K C) message sums and (N, G) gate sums, as
@@ -95,6 +96,6 @@ def so2_attention(
         raise RuntimeError("the fused SO(2) kernel is not available (see riemann.nn.fused)")
     j = _sparse_j(lmax, x.dtype)
     return tuple(module.so2_attention(
-        x, q, ptr, src, tables, emb, envelope, list(radial), radial_row, w0, list(blocks),
-        partner, *j, channels, heads, gates, lmax, l_in, logit_scale,
+        x, q, ptr, src, vec, emb, envelope, list(radial), radial_row, w0, list(blocks),
+        partner, order, *j, channels, heads, gates, lmax, l_in, logit_scale,
     ))

@@ -101,7 +101,7 @@ class EdgeBlocks:
 
     ptr: torch.Tensor  # (N + 1,) first block of each node
     src: torch.Tensor  # (blocks, LANES) source of each slot, the node itself in empty ones
-    tables: torch.Tensor  # (blocks, 4K, LANES) EdgeFrames.tables
+    vec: torch.Tensor  # (blocks, 3, LANES) edge vectors (the kernel builds the frames)
     emb: torch.Tensor  # (blocks, radial_basis, LANES)
     envelope: torch.Tensor  # (blocks, LANES)
 
@@ -292,6 +292,8 @@ class SO2AttentionLayer(nn.Module):
             "from_coefficients", torch.argsort(coefficient_index(C, lmax)), persistent=False
         )
         self.register_buffer("partner", frame_constants(lmax)[1], persistent=False)
+        self.register_buffer("order", torch.tensor([m for _, m in order_major_layout(lmax)]),
+                             persistent=False)
 
     def attend_in_runs(
         self, x: torch.Tensor, q: torch.Tensor, nbrs: Neighbourhood
@@ -328,9 +330,10 @@ class SO2AttentionLayer(nn.Module):
         first, _, second, _, last = self.conv.radial
         radial = (first.weight, first.bias, second.weight, second.bias, last.weight, last.bias)
         return fused.so2_attention(
-            x, q.contiguous(), edges.ptr, edges.src, edges.tables, edges.emb, edges.envelope,
+            x, q.contiguous(), edges.ptr, edges.src, edges.vec, edges.emb, edges.envelope,
             tuple(t.contiguous() for t in radial), self.conv.radial_index, maps.w0.contiguous(),
-            tuple(b.contiguous() for b in maps.blocks), self.partner, channels=self.channels,
+            tuple(b.contiguous() for b in maps.blocks), self.partner, self.order,
+            channels=self.channels,
             heads=self.heads, gates=self.num_gates, lmax=self.hidden.lmax, l_in=self.l_in,
             logit_scale=self.sizes.logit_scale,
         )
@@ -362,7 +365,7 @@ class SO2Backbone(LayerStack):
         (:mod:`riemann.nn.fused`), training and other devices through the PyTorch path."""
         inference = not torch.is_grad_enabled() and features.device.type == "cpu"
         if self.fused and inference and fused.kernel() is not None:
-            nbrs = build_edge_blocks(graph, self.radial_embedding, self.config.max_degree)
+            nbrs = build_edge_blocks(graph, self.radial_embedding)
         else:
             nbrs = build_neighbourhood(graph, self.radial_embedding, self.config.max_degree)
         h = self.embed(features)
@@ -411,12 +414,10 @@ def build_neighbourhood(
     )
 
 
-def build_edge_blocks(
-    graph: Graph, radial_embedding: RadialEmbedding, max_degree: int
-) -> EdgeBlocks:
+def build_edge_blocks(graph: Graph, radial_embedding: RadialEmbedding) -> EdgeBlocks:
     """The graph's edges (already sorted by destination) in blocks per node, with each
-    slot's source, frame tables (up to ``max_degree``), radial basis and envelope. Empty
-    slots lie along y at twice the radius, as in :func:`build_neighbourhood`."""
+    slot's source, edge vector, radial basis and envelope. Empty slots lie along y at twice
+    the radius, as in :func:`build_neighbourhood`."""
     lanes, N = fused.LANES, graph.num_nodes
     nodes = torch.arange(N + 1, device=graph.dst.device)
     first = torch.searchsorted(graph.dst, nodes)  # first edge into each node
@@ -437,8 +438,7 @@ def build_edge_blocks(
     def by_block(t: torch.Tensor) -> torch.Tensor:  # (rows, slots) -> (blocks, rows, LANES)
         return t.reshape(-1, count, lanes).transpose(0, 1).contiguous()
 
-    return EdgeBlocks(ptr, src.view(count, lanes),
-                      by_block(EdgeFrames.tables(vec, max_degree)), by_block(emb.T),
+    return EdgeBlocks(ptr, src.view(count, lanes), by_block(vec.T), by_block(emb.T),
                       (envelope * live).view(count, lanes))
 
 

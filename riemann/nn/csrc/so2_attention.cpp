@@ -42,7 +42,7 @@ struct Layer {
   const T* q;          // (N, K * C) queries
   const int64_t* ptr;  // (N + 1,) first block of each node
   const int64_t* src;  // (blocks, W) source of each slot
-  const T* tables;     // (blocks, 4K, W): cos(m a), sin(m a), cos(m b), sin(m b) rows
+  const T* vec;        // (blocks, 3, W) edge vectors
   const T* emb;        // (blocks, B, W) radial basis
   const T* envelope;   // (blocks, W), 0 in empty slots
   const T *w1, *b1, *w2, *b2, *w3, *b3;  // radial MLP: B -> H1 -> H2 -> R (tied rows)
@@ -50,6 +50,7 @@ struct Layer {
   const T* w0;                // (G + (L + 1) C, (l_in + 1) C)
   std::vector<const T*> blocks;  // m = 1..l_in: (2 n_out, 2 n_in)
   const int64_t* partner;        // (K,)
+  const int64_t* order;          // (K,) signed order m of each row
   Sparse<T> j, jt;
   int64_t K, K_in, C, H, G, B, H1, H2, R, lmax, l_in;
   T logit_scale;
@@ -60,9 +61,11 @@ struct Layer {
 // Per-thread buffers of one block, and one node's running sums.
 template <typename T>
 struct Workspace {
-  std::vector<T> a, b, y, hidden1, hidden2, scale, partial, weight, total, pooled, peak, sum;
+  std::vector<T> a, b, y, tables, hidden1, hidden2, scale, partial, weight, total, pooled, peak,
+      sum;
   explicit Workspace(const Layer<T>& l)
-      : a(l.K * l.C * W), b(l.K * l.C * W), y(l.K * l.C * W), hidden1(l.H1 * W),
+      : a(l.K * l.C * W), b(l.K * l.C * W), y(l.K * l.C * W), tables(4 * l.K * W),
+        hidden1(l.H1 * W),
         hidden2(l.H2 * W), scale(l.R * W), partial(l.C * W), weight(l.H * W),
         total(l.K * l.C * W), pooled(l.H * (l.l_in + 1) * l.C * W), peak(l.H), sum(l.H) {}
 };
@@ -166,6 +169,40 @@ void silu(T* __restrict__ x, int64_t n) {
   for (int64_t i = 0; i < n; ++i) x[i] = x[i] / (T(1) + exp_vectorisable(-x[i]));
 }
 
+// The rotation tables of block `blk`, (4K, W): cos(m_r a), sin(m_r a), cos(m_r b),
+// sin(m_r b) with the edge direction u = (sin b sin a, cos b, sin b cos a), as
+// riemann.nn.wigner.edge_angles and multiple_angles compute them.
+template <typename T>
+void frame_tables(const Layer<T>& l, int64_t blk, T* __restrict__ out) {
+  const int64_t K = l.K, L = l.lmax;
+  const T* v = l.vec + blk * 3 * W;
+  constexpr T eps = T(1e-12);
+  for (int64_t e = 0; e < W; ++e) {
+    const T norm = std::max(std::sqrt(v[e] * v[e] + v[W + e] * v[W + e] +
+                                      v[2 * W + e] * v[2 * W + e]), eps);
+    const T x = v[e] / norm, y = v[W + e] / norm, z = v[2 * W + e] / norm;
+    const T rho2 = x * x + z * z;
+    const bool polar = rho2 <= eps * eps;
+    const T rho = std::sqrt(polar ? T(1) : rho2);
+    const T angles[2][2] = {{polar ? T(1) : z / rho, polar ? T(0) : x / rho},
+                            {std::min(std::max(y, T(-1)), T(1)), polar ? T(0) : rho}};
+    for (int t = 0; t < 2; ++t) {  // multiple angles by the angle-addition recursion
+      T c[16] = {T(1)}, s[16] = {T(0)};
+      for (int64_t m = 1; m <= L; ++m) {
+        c[m] = c[m - 1] * angles[t][0] - s[m - 1] * angles[t][1];
+        s[m] = s[m - 1] * angles[t][0] + c[m - 1] * angles[t][1];
+      }
+      T* cos = out + 2 * t * K * W;
+      T* sin = cos + K * W;
+      for (int64_t r = 0; r < K; ++r) {
+        const int64_t m = l.order[r];
+        cos[r * W + e] = c[m < 0 ? -m : m];
+        sin[r * W + e] = m < 0 ? -s[-m] : s[m];
+      }
+    }
+  }
+}
+
 // The message of each slot of block `blk` (into ws.y, global frame) and the scaled
 // order-0 inputs (left in ws.a).
 template <typename T>
@@ -184,7 +221,8 @@ void block_messages(const Layer<T>& l, int64_t blk, Workspace<T>& ws) {
   dense_rows(l.w2, l.H1, l.H2, l.H1, ws.hidden1.data(), ws.hidden2.data(), l.b2);
   silu(ws.hidden2.data(), l.H2 * W);
   dense_rows(l.w3, l.H2, l.R, l.H2, ws.hidden2.data(), ws.scale.data(), l.b3);
-  const T* cos_a = l.tables + blk * 4 * K * W;
+  frame_tables(l, blk, ws.tables.data());
+  const T* cos_a = ws.tables.data();
   const T* sin_a = cos_a + K * W;
   const T* cos_b = sin_a + K * W;
   const T* sin_b = cos_b + K * W;
@@ -321,19 +359,19 @@ Sparse<T> sparse(const torch::Tensor& ptr, const torch::Tensor& col, const torch
 }  // namespace
 
 std::vector<torch::Tensor> so2_attention(
-    torch::Tensor x, torch::Tensor q, torch::Tensor ptr, torch::Tensor src, torch::Tensor tables,
+    torch::Tensor x, torch::Tensor q, torch::Tensor ptr, torch::Tensor src, torch::Tensor vec,
     torch::Tensor emb, torch::Tensor envelope, std::vector<torch::Tensor> radial,
     torch::Tensor radial_row, torch::Tensor w0, std::vector<torch::Tensor> blocks,
-    torch::Tensor partner, torch::Tensor j_ptr, torch::Tensor j_col, torch::Tensor j_val,
+    torch::Tensor partner, torch::Tensor order, torch::Tensor j_ptr, torch::Tensor j_col, torch::Tensor j_val,
     torch::Tensor jt_ptr, torch::Tensor jt_col, torch::Tensor jt_val, int64_t channels,
     int64_t heads, int64_t gates, int64_t lmax, int64_t l_in, double logit_scale) {
   const auto dtype = x.scalar_type();
-  for (auto [t, name] : {std::pair{&x, "x"}, {&q, "q"}, {&tables, "tables"}, {&emb, "emb"},
+  for (auto [t, name] : {std::pair{&x, "x"}, {&q, "q"}, {&vec, "vec"}, {&emb, "emb"},
                          {&envelope, "envelope"}, {&w0, "w0"}, {&j_val, "j_val"},
                          {&jt_val, "jt_val"}})
     check(*t, name, dtype);
   for (auto [t, name] : {std::pair{&ptr, "ptr"}, {&src, "src"}, {&radial_row, "radial_row"},
-                         {&partner, "partner"}, {&j_ptr, "j_ptr"}, {&j_col, "j_col"},
+                         {&partner, "partner"}, {&order, "order"}, {&j_ptr, "j_ptr"}, {&j_col, "j_col"},
                          {&jt_ptr, "jt_ptr"}, {&jt_col, "jt_col"}})
     check(*t, name, torch::kLong);
   TORCH_CHECK(static_cast<int64_t>(blocks.size()) == l_in, "so2_attention: expected ", l_in,
@@ -344,15 +382,17 @@ std::vector<torch::Tensor> so2_attention(
   for (auto& r : radial) check(r, "radial", dtype);
   const int64_t N = ptr.numel() - 1, K = (lmax + 1) * (lmax + 1), blocks_ = src.size(0);
   TORCH_CHECK(l_in == 0 || l_in == lmax, "so2_attention: l_in must be 0 or lmax");
+  TORCH_CHECK(lmax < 16, "so2_attention: lmax must be below 16");
   TORCH_CHECK(heads > 0 && channels % heads == 0 && gates % heads == 0,
               "so2_attention: channels and gates must split evenly between heads");
   TORCH_CHECK(src.dim() == 2 && src.size(1) == W && envelope.sizes() == src.sizes(),
               "so2_attention: src and envelope must be (blocks, ", W, ")");
-  TORCH_CHECK(tables.dim() == 3 && tables.size(0) == blocks_ && tables.size(1) == 4 * K &&
-                  tables.size(2) == W && emb.dim() == 3 && emb.size(0) == blocks_ &&
+  TORCH_CHECK(vec.dim() == 3 && vec.size(0) == blocks_ && vec.size(1) == 3 &&
+                  vec.size(2) == W && emb.dim() == 3 && emb.size(0) == blocks_ &&
                   emb.size(2) == W,
-              "so2_attention: tables must be (blocks, ", 4 * K, ", ", W, "), emb (blocks, B, ",
-              W, ")");
+              "so2_attention: vec must be (blocks, 3, ", W, "), emb (blocks, B, ", W, ")");
+  TORCH_CHECK(partner.numel() == K && order.numel() == K,
+              "so2_attention: partner and order must have (lmax + 1)^2 entries");
   auto total = torch::empty({N, K * channels}, x.options());
   auto gate_sums = torch::empty({N, gates}, x.options());
   AT_DISPATCH_FLOATING_TYPES(dtype, "so2_attention", [&] {
@@ -361,7 +401,7 @@ std::vector<torch::Tensor> so2_attention(
     l.q = q.data_ptr<scalar_t>();
     l.ptr = ptr.data_ptr<int64_t>();
     l.src = src.data_ptr<int64_t>();
-    l.tables = tables.data_ptr<scalar_t>();
+    l.vec = vec.data_ptr<scalar_t>();
     l.emb = emb.data_ptr<scalar_t>();
     l.envelope = envelope.data_ptr<scalar_t>();
     l.w1 = radial[0].data_ptr<scalar_t>();
@@ -374,6 +414,7 @@ std::vector<torch::Tensor> so2_attention(
     l.w0 = w0.data_ptr<scalar_t>();
     for (auto& b : blocks) l.blocks.push_back(b.data_ptr<scalar_t>());
     l.partner = partner.data_ptr<int64_t>();
+    l.order = order.data_ptr<int64_t>();
     l.j = sparse<scalar_t>(j_ptr, j_col, j_val);
     l.jt = sparse<scalar_t>(jt_ptr, jt_col, jt_val);
     l.K = K;
