@@ -227,7 +227,7 @@ def test_runs_of_nodes_give_the_same_outputs_and_gradients(monkeypatch, recomput
     torch.manual_seed(0)
     pos, feats = torch.rand(60, 3) * 1.2, torch.randn(60, 4)  # 1 to 8 neighbours
     results = []
-    for edges_per_chunk in (10**6, 37):  # one run, then runs of about 37 slots
+    for edges_per_chunk in (10**6, 13):  # one run, then runs of about 36 slots
         monkeypatch.setattr(so2, "EDGES_PER_CHUNK", edges_per_chunk)
         net.zero_grad()
         out = net(pos, feats)

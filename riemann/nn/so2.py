@@ -54,10 +54,16 @@ from riemann.nn.layers import (
 )
 from riemann.nn.wigner import EdgeFrames, frame_constants, order_major_layout
 
-# Edges per run of the per-edge work: a run's intermediates (about 1 kB per edge and
-# tensor at degree 4, 8 channels) then stay in cache;
-# ``python -m riemann.bench --sections chunks`` measures the choice.
+# Edges per run of the per-edge work at degree 4: a run's intermediates (about 1 kB per
+# edge and tensor at degree 4, 8 channels) then stay in cache;
+# ``python -m riemann.bench --sections chunks`` measures the choice. Lower degrees take
+# proportionally more edges per run (the same bytes), and so fewer operations.
 EDGES_PER_CHUNK = 1024
+
+
+def edges_per_run(max_degree: int) -> int:
+    """:data:`EDGES_PER_CHUNK` scaled to the (max_degree + 1)^2 coefficients per channel."""
+    return EDGES_PER_CHUNK * 25 // (max_degree + 1) ** 2
 
 
 def coefficient_index(channels: int, lmax: int) -> torch.Tensor:
@@ -380,8 +386,8 @@ def build_neighbourhood(
     """The runs of ``graph``'s nodes with each slot's source, frame (up to ``max_degree``)
     and radial basis.
 
-    Nodes go in order of decreasing in-degree, in runs of about ``EDGES_PER_CHUNK`` slots
-    at the largest degree; each run has as many slots per node as its own largest degree,
+    Nodes go in order of decreasing in-degree, in runs of about :func:`edges_per_run`
+    slots at the largest degree; each run has as many slots per node as its own largest degree,
     so sparse clouds pay for little padding, and the last run is padded with empty nodes
     so that every run has the same number of nodes. Empty slots (their source is the node
     itself, or node 0 for padding nodes) lie along y at twice the radius: a proper frame,
@@ -393,7 +399,7 @@ def build_neighbourhood(
     src = F.pad(src, (0, 0, 0, 1))
     degree = (slots >= 0).sum(1)
     order = torch.argsort(degree[:N], descending=True, stable=True)
-    size = max(1, min(EDGES_PER_CHUNK // slots.shape[1], N))
+    size = max(1, min(edges_per_run(max_degree) // slots.shape[1], N))
     order = F.pad(order, (0, -N % size), value=N)
     runs = order.view(-1, size)
     widths = degree[runs].amax(1).clamp_min(1).tolist()
@@ -452,11 +458,12 @@ def set_fused(module: nn.Module, enabled: bool = True) -> None:
 
 
 def set_compiled(module: nn.Module, enabled: bool = True) -> None:
-    """Run the per-edge work of every SO(2) layer of ``module`` through ``torch.compile``.
+    """Run the PyTorch path's per-edge work of every SO(2) layer of ``module`` through
+    ``torch.compile`` (training, and inference where the fused kernel is off).
 
     The rotations and the attention then run as a few fused loops instead of dozens of
-    tensor operations: ``predict`` 1.6x faster at the paper preset and 1.2x at the CPU
-    preset (``python -m riemann.bench --sections compile``). Costs up to
+    tensor operations: that path's ``predict`` 1.6x faster at the paper preset
+    (``python -m riemann.bench --sections compile``). Costs up to
     a minute of compilation on the first call (one per layer shape; inductor caches them
     on disk) and needs a C++ compiler at run time.
     """
