@@ -153,8 +153,8 @@ inline T exp_vectorisable(T x) {
   x = std::min(std::max(x, lo), hi);
   const T n = std::nearbyint(x * T(1.4426950408889634));  // x / ln 2
   const T r = x - n * T(0.6931471805599453);
-  T p = T(1);
-  for (int k = terms - 1; k >= 1; --k) p = T(1) + p * r / T(k);
+  T p = T(1);  // Horner: 1 + r (1 + r/2 (1 + r/3 (...)))
+  for (int k = terms - 1; k >= 1; --k) p = T(1) + p * r * (T(1) / T(k));
   using Bits = std::conditional_t<single, int32_t, int64_t>;
   const Bits exponent = (static_cast<Bits>(n) + (single ? 127 : 1023)) << (single ? 23 : 52);
   T scale;
@@ -307,7 +307,7 @@ void accumulate_block(const Layer<T>& l, int64_t n, int64_t blk, Workspace<T>& w
 }
 
 template <typename T>
-inline T lane_sum(const T* __restrict__ x) {
+inline __attribute__((always_inline)) T lane_sum(const T* __restrict__ x) {
   T s = 0;
 #pragma omp simd reduction(+ : s)
   for (int64_t e = 0; e < W; ++e) s += x[e];
@@ -330,9 +330,10 @@ void node_attention(const Layer<T>& l, int64_t n, Workspace<T>& ws) {
     accumulate_block(l, n, blk, ws);
   }
   T* total = l.total + n * KC;
-  for (int64_t i = 0; i < KC; ++i) {
-    total[i] = lane_sum(ws.total.data() + i * W) / std::max(ws.sum[(i % C) / per_head], T(1e-12));
-  }
+  for (int64_t h = 0; h < l.H; ++h) ws.sum[h] = T(1) / std::max(ws.sum[h], T(1e-12));
+  for (int64_t r = 0; r < l.K; ++r)
+    for (int64_t c = 0; c < C; ++c)
+      total[r * C + c] = lane_sum(ws.total.data() + (r * C + c) * W) * ws.sum[c / per_head];
   for (int64_t i = 0; l.G && i < l.H * in0; ++i) ws.pooled[i] = lane_sum(ws.pooled.data() + i * W);
   for (int64_t g = 0; g < l.G; ++g) {
     const int64_t h = g / gates_per_head;
@@ -340,7 +341,7 @@ void node_attention(const Layer<T>& l, int64_t n, Workspace<T>& ws) {
     const T* pooled = ws.pooled.data() + h * in0;  // the sums, now in the first H * in0
     T s = 0;
     for (int64_t i = 0; i < in0; ++i) s += w[i] * pooled[i];
-    l.gates[n * l.G + g] = s / std::max(ws.sum[h], T(1e-12));
+    l.gates[n * l.G + g] = s * ws.sum[h];  // now 1 / sum
   }
 }
 
