@@ -612,7 +612,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args.memory = full
     if args.quick:
         args.repeats, args.budget = min(args.repeats, 2), min(args.budget, 10.0)
-    default = list(SECTIONS) if full else ["layer", "policy", "other", "networks", "chunks"]
+    default = list(SECTIONS) if full else ["layer", "policy", "other", "networks", "fused",
+                                            "chunks"]
     if not args.memory and "training" in (args.sections or ""):
         p.error("the training section measures memory: not with --quick")
     args.sections = args.sections.split(",") if args.sections else default

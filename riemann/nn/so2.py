@@ -20,7 +20,10 @@ Per-edge features are (K, C, E): K = (L+1)^2 coefficients in the order-major lay
 (:func:`build_neighbourhood`) whose incoming edges fill a dense table of k slots per node
 (:meth:`Graph.neighbour_table`), so the softmax over neighbours and the neighbour sum are
 reductions over the last axis, and every step (rotations, radial MLP, SO(2) maps) is one
-large product or elementwise operation over a run of edges.
+large product or elementwise operation over a run of edges. That is the path with
+gradients (training). Inference on the CPU runs the same function through the fused C++
+kernel of :mod:`riemann.nn.fused` instead (:class:`EdgeBlocks`), which keeps each node's
+per-edge work in cache.
 """
 
 from __future__ import annotations
