@@ -440,8 +440,11 @@ def bench_other_costs(report: Report, args) -> None:
     pos = torch.as_tensor(vox, dtype=torch.float32)
     row(f"radius graph r=0.1, 32 nbrs ({len(vox)} pts)", lambda: radius_graph(pos, 0.1, 32))
     graph = radius_graph(pos, 0.1, 32)
-    row(f"edge frames, L=4 ({graph.src.numel()} edges)",
+    row(f"edge frames, L=4 ({graph.src.numel()} edges; PyTorch path)",
         lambda: EdgeFrames.from_vectors(graph.vec, 4))
+    radial = RadialEmbedding(0.1, 8)
+    row(f"edge blocks ({graph.src.numel()} edges; fused kernel)",
+        lambda: so2.build_edge_blocks(graph, radial))
     points = as_point_batch([pos], [torch.as_tensor(vox_rgb, dtype=torch.float32)])
     centre = pos.mean(0, keepdim=True)
     row("ROI crop r1=0.2", lambda: points.region(centre, 0.2, 16))
