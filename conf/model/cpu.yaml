@@ -1,7 +1,7 @@
 # Small enough to train on 2 CPU cores in minutes. The so2 backbone: on the synthetic
-# learning test it trains 2.6x faster than tp side by side, as accurate on 3D rotations
-# and more accurate on the training distribution (results/learning/), and predicts in
-# 64 ms (tp: 111 ms, one thread; results/bench/intel-xeon-2cpu-cpu-preset.md).
+# learning test it trains 2.6x faster than tp side by side and is at least as accurate
+# (results/learning/), and predicts in 57 ms (tp: 115 ms, two threads;
+# results/bench/intel-xeon-2cpu-fused.md).
 # 32-48 neighbours per point, not 16: aggregates over more points vary less with the
 # sampling, which is what 10 demos of one object otherwise teach the networks to fit.
 backbone: so2
