@@ -106,5 +106,10 @@ def test_kernel_names_the_argument_it_rejects():
     edges = so2.build_edge_blocks(radius_graph(pos, 0.35, 8), net.radial_embedding)
     x = net.embed(feats).detach()
     q = layer.query(x).index_select(1, layer.to_coefficients).detach()
-    with torch.no_grad(), pytest.raises(RuntimeError, match="q must be Double, got Float"):
-        layer.attend_fused(x, q.float(), edges)
+    with torch.no_grad():
+        with pytest.raises(RuntimeError, match="q must be Double, got Float"):
+            layer.attend_fused(x, q.float(), edges)
+        with pytest.raises(RuntimeError, match=r"q must be \(60, 16\), got \[59, 16\]"):
+            layer.attend_fused(x, q[1:], edges)
+        with pytest.raises(RuntimeError, match="x must be"):
+            layer.attend_fused(x[:, :2].contiguous(), q, edges)

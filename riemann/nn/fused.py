@@ -7,7 +7,7 @@ one node's incoming edges while they stay in cache, and splits nodes between thr
 It has no backward: layers use it for inference only (:class:`SO2Backbone` decides).
 
 It is built on first use with ``torch.utils.cpp_extension`` (ninja and a C++ compiler; about
-a minute, then cached in ``$TORCH_EXTENSIONS_DIR``, by default ``~/.cache/torch_extensions``).
+40 s, then cached in ``$TORCH_EXTENSIONS_DIR``, by default ``~/.cache/torch_extensions``).
 The build is tuned to the CPU it runs on (``-march=native``), so the cache entry is named
 after the CPU's instruction sets. Where it cannot be built, the layers keep the PyTorch path
 and a warning says why. ``RIEMANN_FUSED=0`` turns it off.
@@ -52,8 +52,8 @@ def kernel() -> ModuleType | None:
         return cpp_extension.load(
             name=f"riemann_so2_attention_{_cpu_tag()}",
             sources=[str(SOURCE)],
-            extra_cflags=["-O3", "-march=native", "-mprefer-vector-width=512", "-ffp-contract=fast",
-                         "-fopenmp"],
+            extra_cflags=["-O3", "-march=native", "-mprefer-vector-width=512",
+                          "-ffp-contract=fast", "-fopenmp"],
             extra_ldflags=["-fopenmp"],
         )
     except (OSError, RuntimeError, ImportError) as error:  # no compiler, ninja or headers

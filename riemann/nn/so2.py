@@ -342,9 +342,8 @@ class SO2AttentionLayer(nn.Module):
             x, q.contiguous(), edges.ptr, edges.src, edges.vec, edges.emb, edges.envelope,
             tuple(t.contiguous() for t in radial), self.conv.radial_index, maps.w0.contiguous(),
             tuple(b.contiguous() for b in maps.blocks), self.partner, self.order,
-            channels=self.channels,
-            heads=self.heads, gates=self.num_gates, lmax=self.hidden.lmax, l_in=self.l_in,
-            logit_scale=self.sizes.logit_scale,
+            channels=self.channels, heads=self.heads, gates=self.num_gates,
+            lmax=self.hidden.lmax, l_in=self.l_in, logit_scale=self.sizes.logit_scale,
         )
 
     def forward(self, h: torch.Tensor, nbrs: Neighbourhood | EdgeBlocks) -> torch.Tensor:
@@ -390,8 +389,8 @@ def build_neighbourhood(
     and radial basis.
 
     Nodes go in order of decreasing in-degree, in runs of about :func:`edges_per_run`
-    slots at the largest degree; each run has as many slots per node as its own largest degree,
-    so sparse clouds pay for little padding, and the last run is padded with empty nodes
+    slots at the largest degree; each run has as many slots per node as its own largest
+    degree, so sparse clouds pay for little padding, and the last run is padded with empty nodes
     so that every run has the same number of nodes. Empty slots (their source is the node
     itself, or node 0 for padding nodes) lie along y at twice the radius: a proper frame,
     and an envelope and radial basis of exactly 0.

@@ -394,6 +394,33 @@ std::vector<torch::Tensor> so2_attention(
               "so2_attention: vec must be (blocks, 3, ", W, "), emb (blocks, B, ", W, ")");
   TORCH_CHECK(partner.numel() == K && order.numel() == K,
               "so2_attention: partner and order must have (lmax + 1)^2 entries");
+  const int64_t K_in = l_in ? K : 1, in0 = (l_in + 1) * channels;
+  TORCH_CHECK(x.dim() == 2 && x.size(1) == K_in * channels, "so2_attention: x must be (N_src, ",
+              K_in * channels, "), got ", x.sizes());
+  TORCH_CHECK(q.dim() == 2 && q.size(0) == N && q.size(1) == K * channels,
+              "so2_attention: q must be (", N, ", ", K * channels, "), got ", q.sizes());
+  TORCH_CHECK(ptr.numel() > 0 && ptr[0].item<int64_t>() == 0 &&
+                  ptr[N].item<int64_t>() == blocks_,
+              "so2_attention: ptr must run from 0 to the number of blocks, ", blocks_);
+  TORCH_CHECK(blocks_ == 0 || (src.min().item<int64_t>() >= 0 &&
+                               src.max().item<int64_t>() < x.size(0)),
+              "so2_attention: src must index the ", x.size(0), " rows of x");
+  TORCH_CHECK(w0.dim() == 2 && w0.size(0) == gates + (lmax + 1) * channels && w0.size(1) == in0,
+              "so2_attention: w0 must be (", gates + (lmax + 1) * channels, ", ", in0, "), got ",
+              w0.sizes());
+  for (int64_t m = 1; m <= l_in; ++m) {
+    const int64_t rows = 2 * (lmax - m + 1) * channels;
+    TORCH_CHECK(blocks[m - 1].dim() == 2 && blocks[m - 1].size(0) == rows &&
+                    blocks[m - 1].size(1) == rows,
+                "so2_attention: block ", m, " must be (", rows, ", ", rows, "), got ",
+                blocks[m - 1].sizes());
+  }
+  TORCH_CHECK(radial[0].dim() == 2 && radial[0].size(1) == emb.size(1) &&
+                  radial[2].size(1) == radial[0].size(0) &&
+                  radial[4].size(1) == radial[2].size(0) && radial_row.numel() == K_in * channels &&
+                  radial_row.min().item<int64_t>() >= 0 &&
+                  radial_row.max().item<int64_t>() < radial[4].size(0),
+              "so2_attention: the radial MLP's shapes do not chain from emb to radial_row");
   auto total = torch::empty({N, K * channels}, x.options());
   auto gate_sums = torch::empty({N, gates}, x.options());
   AT_DISPATCH_FLOATING_TYPES(dtype, "so2_attention", [&] {
@@ -419,7 +446,7 @@ std::vector<torch::Tensor> so2_attention(
     l.j = sparse<scalar_t>(j_ptr, j_col, j_val);
     l.jt = sparse<scalar_t>(jt_ptr, jt_col, jt_val);
     l.K = K;
-    l.K_in = l_in ? K : 1;
+    l.K_in = K_in;
     l.C = channels;
     l.H = heads;
     l.G = gates;
