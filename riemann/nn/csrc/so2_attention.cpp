@@ -65,8 +65,7 @@ struct Workspace {
       sum;
   explicit Workspace(const Layer<T>& l)
       : a(l.K * l.C * W), b(l.K * l.C * W), y(l.K * l.C * W), tables(4 * l.K * W),
-        hidden1(l.H1 * W),
-        hidden2(l.H2 * W), scale(l.R * W), partial(l.C * W), weight(l.H * W),
+        hidden1(l.H1 * W), hidden2(l.H2 * W), scale(l.R * W), partial(l.C * W), weight(l.H * W),
         total(l.K * l.C * W), pooled(l.H * (l.l_in + 1) * l.C * W), peak(l.H), sum(l.H) {}
 };
 
