@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import time
+
 import pytest
 import torch
 from e3nn import o3
@@ -113,3 +116,13 @@ def test_kernel_names_the_argument_it_rejects():
             layer.attend_fused(x, q[1:], edges)
         with pytest.raises(RuntimeError, match="x must be"):
             layer.attend_fused(x[:, :2].contiguous(), q, edges)
+
+
+def test_a_lock_left_by_a_killed_build_is_cleared(tmp_path):
+    assert not fused.clear_stale_lock(tmp_path)
+    lock = tmp_path / "lock"
+    lock.touch()
+    assert not fused.clear_stale_lock(tmp_path) and lock.exists()  # a build in progress
+    old = time.time() - 3600
+    os.utime(lock, (old, old))
+    assert fused.clear_stale_lock(tmp_path) and not lock.exists()

@@ -7,7 +7,8 @@ one node's incoming edges while they stay in cache, and splits nodes between thr
 It has no backward: layers use it for inference only (:class:`SO2Backbone` decides).
 
 It is built on first use with ``torch.utils.cpp_extension`` (ninja and a C++ compiler; about
-40 s, then cached in ``$TORCH_EXTENSIONS_DIR``, by default ``~/.cache/torch_extensions``).
+40 s, then cached under ``$TORCH_EXTENSIONS_DIR``, by default ``~/.cache/torch_extensions``,
+per torch and Python version).
 The build is tuned to the CPU it runs on (``-march=native``), so the cache entry is named
 after the CPU's instruction sets. Where it cannot be built, the layers keep the PyTorch path
 and a warning says why. ``RIEMANN_FUSED=0`` turns it off.
@@ -17,6 +18,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
+import time
 import warnings
 from functools import cache
 from pathlib import Path
@@ -41,6 +44,19 @@ def _cpu_tag() -> str:
     return hashlib.sha1(flags.encode()).hexdigest()[:8]
 
 
+def clear_stale_lock(directory: Path, max_age_s: float = 600.0) -> bool:
+    """Remove the build lock a killed build left behind (torch would wait on it forever; a
+    build takes under a minute). Returns whether there was one."""
+    lock = directory / "lock"
+    try:
+        stale = time.time() - lock.stat().st_mtime > max_age_s
+    except FileNotFoundError:
+        return False
+    if stale:
+        lock.unlink(missing_ok=True)
+    return stale
+
+
 @cache
 def kernel() -> ModuleType | None:
     """The compiled extension, or None (with a warning) where it cannot be built."""
@@ -48,10 +64,17 @@ def kernel() -> ModuleType | None:
         return None
     from torch.utils import cpp_extension
 
+    name = f"riemann_so2_attention_{_cpu_tag()}"
+    root = os.environ.get("TORCH_EXTENSIONS_DIR") or cpp_extension.get_default_build_root()
+    python = "{}{}".format(*sys.version_info[:2])
+    build = Path(root) / f"riemann-torch{torch.__version__}-py{python}" / name
     try:
+        build.mkdir(parents=True, exist_ok=True)
+        clear_stale_lock(build)
         return cpp_extension.load(
-            name=f"riemann_so2_attention_{_cpu_tag()}",
+            name=name,
             sources=[str(SOURCE)],
+            build_directory=str(build),
             extra_cflags=["-O3", "-march=native", "-mprefer-vector-width=512",
                           "-ffp-contract=fast", "-fopenmp"],
             extra_ldflags=["-fopenmp"],
