@@ -1,8 +1,9 @@
 // Fused inference kernel of one SO(2) attention layer (riemann/nn/so2.py, edge_attention).
 //
-// Each destination node's incoming edges are processed in blocks of 16 whose buffers stay
-// in the core's L1 cache: gather of the source features, the radial MLP, rotation into
-// each edge's frame (two rotations about y and two sparse products with the constant J),
+// Each destination node's incoming edges are processed in blocks of 16 whose buffers (about
+// 50 kB at degree 4, 8 channels) stay in the core's cache: gather of the source features,
+// each edge's frame tables from its vector, the radial MLP, rotation into the edge's
+// frame (two rotations about y and two sparse products with the constant J),
 // radial scaling, the SO(2) maps, rotation back, attention logits and the weighted sums,
 // with an online softmax across blocks. The PyTorch path streams every one of these steps
 // through memory. Forward only (no autograd): training keeps the PyTorch path. Nodes are
