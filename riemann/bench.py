@@ -35,6 +35,7 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -47,7 +48,10 @@ import torch
 from e3nn import o3
 
 from riemann.data import sampling
+from riemann.data.augment import ColorAugmentation
 from riemann.data.batch import as_point_batch
+from riemann.data.datamodule import DemoDataset
+from riemann.data.demo import read_demo, write_demo
 from riemann.data.pointcloud import crop_to_cube, farthest_point_indices, voxel_downsample
 from riemann.data.synthetic import synthetic_demo
 from riemann.model import RiEMannPolicy, policy_loss
@@ -448,6 +452,14 @@ def bench_other_costs(report: Report, args) -> None:
     points = as_point_batch([pos], [torch.as_tensor(vox_rgb, dtype=torch.float32)])
     centre = pos.mean(0, keepdim=True)
     row("ROI crop r1=0.2", lambda: points.region(centre, 0.2, 16))
+    demo = synthetic_demo(0, num_points=args.scene_points)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_demo(Path(tmp) / "episode.npz", demo)
+        row(f"read a demonstration ({args.scene_points} pts, .npz)", lambda: read_demo(path))
+    cpu = RiEMannPolicy.from_yaml(PRESETS["cpu"]).config.preprocess
+    dataset = DemoDataset([demo], cpu, ColorAugmentation())
+    row(f"training sample, CPU preset (FPS to {cpu.max_points}, colour augmentation)",
+        lambda: dataset[0])
     report.table(["step", "median ms"], rows)
 
 
