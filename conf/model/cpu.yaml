@@ -1,6 +1,6 @@
 # Small enough to train on 2 CPU cores in minutes. The so2 backbone: on the synthetic
 # learning test it trains 2.6x faster than tp side by side and is at least as accurate
-# (results/learning/), and predicts in 57 ms (tp: 115 ms, two threads;
+# (results/learning/), and predicts in about 60 ms (tp: 115 to 160 ms, two threads;
 # results/bench/intel-xeon-2cpu-fused.md).
 # 32-48 neighbours per point, not 16: aggregates over more points vary less with the
 # sampling, which is what 10 demos of one object otherwise teach the networks to fit.

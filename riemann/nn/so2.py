@@ -452,9 +452,9 @@ def build_edge_blocks(graph: Graph, radial_embedding: RadialEmbedding) -> EdgeBl
 
 def set_fused(module: nn.Module, enabled: bool = True) -> None:
     """Use (the default) or not the fused inference kernel in every so2 backbone of
-    ``module``: the paper preset's ``predict`` runs 2.7x faster than on the PyTorch path on
-    one thread and 3.8x on two, 0.8 s on this 2-core CPU (``python -m riemann.bench
-    --sections fused``)."""
+    ``module``: the paper preset's ``predict`` runs about 3x faster than on the PyTorch
+    path on one thread and 4x on two, 0.7 to 0.8 s on this 2-core CPU (``python -m
+    riemann.bench --sections fused``)."""
     for backbone in module.modules():
         if isinstance(backbone, SO2Backbone):
             backbone.fused = enabled
