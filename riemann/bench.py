@@ -9,9 +9,10 @@ ratio is side by side):
 3. the whole policy's ``predict`` (pre-processing included) on a raw 8192-point scene
    at the paper and the CPU presets, and paper-preset training memory at batch size 4;
 4. the other costs: crop, voxel grid, farthest-point sampling, radius graph, ROI crop,
-   edge frames, the allocator setting, ``torch.compile`` of the so2 per-edge work, the
-   fused so2 inference kernel against the PyTorch path (1 and ``--threads`` threads), and
-   the size of the runs the so2 layers split their per-edge work into.
+   edge frames and edge blocks, data loading, the allocator setting, ``torch.compile`` of
+   the so2 per-edge work, the fused so2 inference kernel against the PyTorch path (1 and
+   ``--threads`` threads), and the size of the runs the so2 layers split their per-edge
+   work into.
 
 so2 inference (every forward without gradients: ``predict``, the forward column of the
 network table) runs through the fused kernel (:mod:`riemann.nn.fused`); forward+backward
