@@ -71,6 +71,9 @@ def kernel() -> ModuleType | None:
     try:
         build.mkdir(parents=True, exist_ok=True)
         clear_stale_lock(build)
+        if not any(build.glob("*.so")):  # the first use on this machine: say why it waits
+            print("riemann: building the fused so2 kernel for this CPU (once, about 40 s)",
+                  file=sys.stderr, flush=True)
         return cpp_extension.load(
             name=name,
             sources=[str(SOURCE)],
