@@ -39,6 +39,11 @@ class Graph:
         vec = pos[src] - pos[dst]
         return cls(src, dst, vec, vec.norm(dim=-1), pos.shape[0])
 
+    def first_edges(self) -> torch.Tensor:
+        """(N + 1,): ``[first_edges[n], first_edges[n + 1])`` are the edges into node n."""
+        nodes = torch.arange(self.num_nodes + 1, device=self.dst.device)
+        return torch.searchsorted(self.dst, nodes)
+
     def neighbour_table(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Incoming edges as a dense (N, k) table, ``k`` the largest in-degree (at least 1).
 
@@ -47,14 +52,13 @@ class Graph:
         empty slots. With capped neighbours nearly every slot is filled, and neighbour sums
         and softmaxes become plain reductions over the last axis.
         """
-        nodes = torch.arange(self.num_nodes + 1, device=self.dst.device)
-        ptr = torch.searchsorted(self.dst, nodes)  # ptr[n]: first edge into node n
+        ptr = self.first_edges()
         k = max(int(torch.diff(ptr).max()) if self.num_nodes else 0, 1)
         rank = torch.arange(self.dst.numel(), device=self.dst.device) - ptr[self.dst]
         where = self.dst * k + rank
         slots = torch.full((self.num_nodes * k,), -1, dtype=torch.long, device=self.dst.device)
         slots[where] = torch.arange(self.dst.numel(), device=self.dst.device)
-        src = nodes[:-1].repeat_interleave(k)
+        src = torch.arange(self.num_nodes, device=self.dst.device).repeat_interleave(k)
         src[where] = self.src
         return slots.view(-1, k), src.view(-1, k)
 

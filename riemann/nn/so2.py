@@ -150,18 +150,26 @@ class SO2Convolution(nn.Module):
         self.register_buffer("radial_index", torch.tensor(share), persistent=False)
         self.radial = radial_mlp(config.radial_basis, config.radial_hidden, len(tied) * C)
 
-    def maps(self) -> ConvMaps:
-        """What every run of edges shares, built once per layer call: the radial MLP's
-        weights, its last layer with one row per input entry (rows tied for +-m), and each
-        order's block matrix ``[[W1, -W2], [W2, W1]]``."""
+    def radial_weights(self) -> tuple[torch.Tensor, ...]:
+        """The radial MLP's (w1, b1, w2, b2, w3, b3); w3 and b3 have one row per tied
+        (m >= 0, l, channel) entry, which ``radial_index`` expands to every input entry."""
         first, _, second, _, last = self.radial
-        blocks = tuple(
+        return first.weight, first.bias, second.weight, second.bias, last.weight, last.bias
+
+    def blocks(self) -> tuple[torch.Tensor, ...]:
+        """Each order's block matrix ``[[W1, -W2], [W2, W1]]`` (m = 1 .. l_in)."""
+        return tuple(
             torch.cat([torch.cat([re, -im], 1), torch.cat([im, re], 1)], 0)
             for re, im in zip(self.w_re, self.w_im, strict=True)
         )
-        radial = (first.weight, first.bias, second.weight, second.bias,
-                  last.weight[self.radial_index], last.bias[self.radial_index])
-        return ConvMaps(radial, self.w0, blocks)
+
+    def maps(self) -> ConvMaps:
+        """What every run of edges shares, built once per layer call: the radial MLP's
+        weights with its last layer expanded to one row per input entry, W0 and the
+        blocks."""
+        *hidden, w3, b3 = self.radial_weights()
+        radial = (*hidden, w3[self.radial_index], b3[self.radial_index])
+        return ConvMaps(radial, self.w0, self.blocks())
 
 
 class ConvMaps(NamedTuple):
@@ -335,13 +343,10 @@ class SO2AttentionLayer(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The same sums through the fused kernel, from node-major ``x`` (N_src, K_in * C)
         and ``q`` (N, K * C): returns (N, K * C) and (N, G). Inference only."""
-        maps = self.conv.maps()
-        first, _, second, _, last = self.conv.radial
-        radial = (first.weight, first.bias, second.weight, second.bias, last.weight, last.bias)
         return fused.so2_attention(
             x, q.contiguous(), edges.ptr, edges.src, edges.vec, edges.emb, edges.envelope,
-            tuple(t.contiguous() for t in radial), self.conv.radial_index, maps.w0.contiguous(),
-            tuple(b.contiguous() for b in maps.blocks), self.partner, self.order,
+            tuple(t.contiguous() for t in self.conv.radial_weights()), self.conv.radial_index,
+            self.conv.w0.contiguous(), self.conv.blocks(), self.partner, self.order,
             channels=self.channels, heads=self.heads, gates=self.num_gates,
             lmax=self.hidden.lmax, l_in=self.l_in, logit_scale=self.sizes.logit_scale,
         )
@@ -406,11 +411,7 @@ def build_neighbourhood(
     runs = order.view(-1, size)
     widths = degree[runs].amax(1).clamp_min(1).tolist()
     run_slots = [slots[nodes, :k].flatten() for nodes, k in zip(runs, widths, strict=True)]
-    all_slots = torch.cat(run_slots)
-    empty = graph.vec.new_tensor([[0.0, 2 * radial_embedding.radius, 0.0]])
-    vec = torch.cat([graph.vec, empty])[all_slots]  # slot -1: the last row
-    emb, envelope = radial_embedding(vec.norm(dim=-1))
-    envelope = envelope * (all_slots >= 0)
+    vec, emb, envelope = _slot_geometry(graph, torch.cat(run_slots), radial_embedding)
     frames = EdgeFrames.from_vectors(vec, max_degree)
     lengths = [size * k for k in widths]
     return Neighbourhood(
@@ -426,28 +427,38 @@ def build_edge_blocks(graph: Graph, radial_embedding: RadialEmbedding) -> EdgeBl
     """The graph's edges (already sorted by destination) in blocks per node, with each
     slot's source, edge vector, radial basis and envelope. Empty slots lie along y at twice
     the radius, as in :func:`build_neighbourhood`."""
-    lanes, N = fused.LANES, graph.num_nodes
-    nodes = torch.arange(N + 1, device=graph.dst.device)
-    first = torch.searchsorted(graph.dst, nodes)  # first edge into each node
+    lanes = fused.LANES
+    first = graph.first_edges()
     blocks = (torch.diff(first) + lanes - 1) // lanes
     ptr = F.pad(blocks.cumsum(0), (1, 0))
-    owner = torch.repeat_interleave(nodes[:-1], blocks * lanes)  # (slots,)
-    slot = ptr[graph.dst] * lanes + torch.arange(graph.dst.numel(), device=nodes.device)
-    slot = slot - first[graph.dst]
+    nodes = torch.arange(graph.num_nodes, device=first.device)
+    owner = torch.repeat_interleave(nodes, blocks * lanes)  # (slots,)
+    edges = torch.arange(graph.dst.numel(), device=first.device)
+    slot = ptr[graph.dst] * lanes + edges - first[graph.dst]
     src = owner.clone()
     src[slot] = graph.src
-    vec = graph.vec.new_tensor([0.0, 2 * radial_embedding.radius, 0.0]).repeat(owner.numel(), 1)
-    vec[slot] = graph.vec
-    emb, envelope = radial_embedding(vec.norm(dim=-1))
-    live = torch.zeros_like(envelope, dtype=torch.bool)
-    live[slot] = True
+    edge_of_slot = torch.full_like(owner, -1)
+    edge_of_slot[slot] = edges
+    vec, emb, envelope = _slot_geometry(graph, edge_of_slot, radial_embedding)
     count = int(ptr[-1])
 
     def by_block(t: torch.Tensor) -> torch.Tensor:  # (rows, slots) -> (blocks, rows, LANES)
         return t.reshape(-1, count, lanes).transpose(0, 1).contiguous()
 
     return EdgeBlocks(ptr, src.view(count, lanes), by_block(vec.T), by_block(emb.T),
-                      (envelope * live).view(count, lanes))
+                      envelope.view(count, lanes))
+
+
+def _slot_geometry(
+    graph: Graph, edge_of_slot: torch.Tensor, radial_embedding: RadialEmbedding
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Vector, radial basis and envelope of each slot, ``edge_of_slot`` -1 for empty ones:
+    those lie along y at twice the radius (a proper frame, a radial basis of exactly 0)
+    and get envelope 0."""
+    empty = graph.vec.new_tensor([[0.0, 2 * radial_embedding.radius, 0.0]])
+    vec = torch.cat([graph.vec, empty])[edge_of_slot]  # slot -1: the last row
+    emb, envelope = radial_embedding(vec.norm(dim=-1))
+    return vec, emb, envelope * (edge_of_slot >= 0)
 
 
 def set_fused(module: nn.Module, enabled: bool = True) -> None:

@@ -87,8 +87,6 @@ def order_major_layout(lmax: int) -> tuple[tuple[int, int], ...]:
     return tuple(layout)
 
 
-
-
 @cache
 def frame_constants(lmax: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """In order-major layout: ``J`` (K, K) (block-diagonal ``J_l``), each row's partner
