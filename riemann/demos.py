@@ -2,12 +2,14 @@
 
     python -m riemann.demos --task mug_on_rack --setting T --episodes 10 --seed 0 --out data/
 
-For every episode seed ``seed .. seed + episodes - 1`` and every stage in order: observe
-the scene, take the expert's target, write it as ``<out>/<task>/<stage>/<setting>/
-episode_XXXXXX.npz`` (see :mod:`riemann.data.demo`), then execute it in physics so the
-next stage sees the state the expert left. An episode whose expert action fails in physics
-keeps the stages written before the failure and is reported at the end. Use seeds 0 to
-99 999 for demonstrations; 100 000 and above are the test seeds (see :mod:`riemann.sim`).
+For every episode seed ``seed .. seed + episodes - 1`` the expert runs the episode
+(:func:`riemann.sim.runner.run_episode`); before each stage is executed, the scene and the
+expert's target are written as ``<out>/<task>/<stage>/<setting>/episode_XXXXXX.npz`` (see
+:mod:`riemann.data.demo`), so the next stage sees the state the expert left. An episode
+whose expert action fails in physics keeps the stages written before the failure and is
+reported at the end. An episode whose files all exist is skipped (``skip_existing``), so
+an interrupted run resumes. Demonstration seeds are 0 to 99 999; 100 000 and above are the
+test seeds of evaluation (see :mod:`riemann.sim`), and are refused here.
 """
 
 from __future__ import annotations
@@ -19,7 +21,20 @@ from pathlib import Path
 from tqdm import tqdm
 
 from riemann.data.demo import Demo, demo_dir, demo_filename, write_demo
-from riemann.sim import SETTINGS, TASKS, RenderDeviceError, make
+from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, RenderDeviceError, make
+from riemann.sim.runner import Expert, Observation, run_episode
+
+
+def check_demo_seeds(first: int, episodes: int) -> None:
+    """Refuse demonstration seeds outside :data:`~riemann.sim.DEMO_SEEDS`: the seeds from
+    100 000 on are evaluation's, and a policy must never be tested on a scene it saw."""
+    last = first + episodes - 1
+    if first < DEMO_SEEDS.start or last >= DEMO_SEEDS.stop:
+        raise ValueError(
+            f"demonstration seeds must lie in {DEMO_SEEDS.start}..{DEMO_SEEDS.stop - 1} "
+            f"(seeds from {DEMO_SEEDS.stop} on are the test seeds of evaluation), "
+            f"got {first}..{last}"
+        )
 
 
 def generate(
@@ -31,24 +46,31 @@ def generate(
     n_points: int = 8192,
     mesh: str | None = None,
     instance: str | None = None,
+    skip_existing: bool = False,
 ) -> tuple[int, list[str]]:
     """Write the demonstrations; returns (files written, failure messages)."""
+    check_demo_seeds(seed, episodes)
     written, failures = 0, []
     for s in tqdm(range(seed, seed + episodes), desc=f"{task}/{setting}", unit="episode"):
+        paths = {st: demo_dir(out, task, st, setting) / demo_filename(s) for st in STAGES[task]}
+        if skip_existing and all(p.exists() for p in paths.values()):
+            continue
         env = make(task, setting, s, n_points=n_points, user_mesh=mesh, instance=instance)
-        for stage in env.stages:
-            xyz, rgb = env.observe()
-            target = env.expert(stage)
-            write_demo(
-                demo_dir(out, task, stage, setting) / demo_filename(s),
-                Demo(xyz, rgb, target["pose"], target["direction"], env.meta(stage)),
+
+        def record(stage: str, observation: Observation, target: dict, env=env, paths=paths):
+            demo = Demo(
+                observation.xyz,
+                observation.rgb,
+                target["pose"],
+                target["direction"],
+                env.meta(stage),
             )
-            written += 1
-            direction = env.expert_direction() if stage == "turn" else target["direction"]
-            res = env.execute(stage, target["pose"], direction)
-            if not res["success"]:
-                failures.append(f"seed {s} {stage}: {res['reason']}")
-                break
+            write_demo(paths[stage], demo)
+
+        episode = run_episode(env, Expert(env), record)
+        written += len(episode.stages)
+        if not episode.success:
+            failures.append(f"seed {s} {episode.reason}")
     return written, failures
 
 

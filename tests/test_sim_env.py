@@ -96,7 +96,7 @@ def test_turn_calls_the_direction_with_a_fresh_cloud_every_step():
 
     def policy(xyz, rgb):
         calls.append(xyz.shape)
-        return env.task.opening_direction()  # stands in for a policy reading the cloud
+        return env.expert_direction()  # stands in for a policy reading the cloud
 
     res = env.execute("turn", env.expert("turn")["pose"], policy)
     assert res["success"], res

@@ -17,29 +17,9 @@ from riemann.sim.cameras import TABLE_SHARE, CameraRig
 from riemann.sim.robot import FloatingGripper, load_panda_arm
 from riemann.sim.settings import STAGES, check_task_setting, sample_layout
 from riemann.sim.table import table_parts
-from riemann.sim.tasks import (
-    TASK_CLASSES,
-    Direction,
-    Task,
-    TurnFaucet,
-    all_instances,
-    instance_names,
-)
+from riemann.sim.tasks import TASK_CLASSES, Direction, Task, all_instances, instance_names
 
 MAX_ATTEMPTS = 25
-
-
-class ExpertDirection:
-    """The expert's closed-loop opening direction for ``turn``: it reads the handle's
-    state from the simulator, so ``execute`` renders no frame for it."""
-
-    uses_observation = False
-
-    def __init__(self, task: TurnFaucet) -> None:
-        self.task = task
-
-    def __call__(self, xyz=None, rgb=None) -> np.ndarray:
-        return self.task.opening_direction()
 
 
 class Env:
@@ -110,9 +90,12 @@ class Env:
 
     def target_ids(self) -> set[int]:
         """All renderer ids that belong to the target object."""
-        if isinstance(self.task, TurnFaucet):
-            return {li.entity.per_scene_id for li in self.task.faucet.get_links()}
-        return {self.target_id}
+        return self.task.target_ids()
+
+    @property
+    def direction_stages(self) -> tuple[str, ...]:
+        """The stages that move along a closed-loop direction (Turn Faucet's ``turn``)."""
+        return self.task.direction_stages
 
     def _check_stage(self, stage: str) -> None:
         if stage not in self.stages:
@@ -127,19 +110,23 @@ class Env:
         out = self.task.expert(stage)
         return {"pose": np.asarray(out["pose"], dtype=np.float64), "direction": out["direction"]}
 
-    def expert_direction(self) -> ExpertDirection:
-        """A closed-loop expert direction for ``execute("turn", ...)`` (Turn Faucet only)."""
-        if not isinstance(self.task, TurnFaucet):
+    def expert_direction(self) -> np.ndarray:
+        """The expert's direction now, read from the simulator (a ``direction_stages``
+        stage only); :class:`riemann.sim.runner.Expert` calls it at every control step."""
+        if not self.direction_stages:
             raise ValueError(f"{self.task_name} has no direction; only turn_faucet does")
-        return ExpertDirection(self.task)
+        return self.task.expert_direction()
 
     def execute(self, stage: str, pose: np.ndarray, direction: Direction | None = None) -> dict:
         """Execute ``pose`` (and ``direction``) for ``stage`` in physics.
 
-        Returns ``{"success": bool, "reason": str}``. For ``turn``, ``direction`` is a (3,)
-        vector or a callable ``(xyz, rgb) -> (3,)``, called with a fresh observation every
-        control step (1.5 cm of motion); the hand starts where ``grasp`` left it, so the
-        turn's ``pose`` is only checked to be rigid (the expert gives the current one).
+        Returns ``{"success": bool, "reason": str}``. For a stage in
+        ``direction_stages`` (``turn``), ``direction`` is a (3,) vector or a callable
+        ``(xyz, rgb) -> (3,)``, called at every control step (1.5 cm of motion) with a fresh
+        observation, or with ``(None, None)`` when it has ``uses_observation = False``
+        (the expert reads the simulator instead); the hand starts where ``grasp`` left it,
+        so the turn's ``pose`` is only checked to be rigid (the expert gives the current
+        one).
         """
         self._check_stage(stage)
         pose = np.asarray(pose, dtype=np.float64)
@@ -153,12 +140,10 @@ class Env:
                 f"{expected!r}, got {stage!r}"
             )
         self._done.append(stage)
-        if isinstance(self.task, TurnFaucet):
-            observe = None
-            if callable(direction) and getattr(direction, "uses_observation", True):
-                observe = self.observe
-            return self.task.execute(stage, pose, direction, observe)
-        return self.task.execute(stage, pose, direction)
+        observe = None
+        if callable(direction) and getattr(direction, "uses_observation", True):
+            observe = self.observe
+        return self.task.execute(stage, pose, direction, observe)
 
     def meta(self, stage: str) -> dict:
         """Demonstration metadata of ``stage``: task, setting, seed, instances and poses."""

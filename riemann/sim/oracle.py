@@ -12,81 +12,16 @@ setting, ``results/figures/sim_<task>_<setting>.png``.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
-from riemann.sim.env import Env, make
+from riemann.files import write_json, write_text
+from riemann.sim.env import make
+from riemann.sim.runner import PERTURBATIONS, Expert, PerturbedExpert, run_episode
 from riemann.sim.settings import SETTINGS, TASKS, TEST_SEED_START
-
-PERTURBATIONS = {"3cm": (0.03, 0.0), "30deg": (0.0, np.deg2rad(30.0))}
-
-
-def perturb(
-    pose: np.ndarray, rng: np.random.Generator, distance: float = 0.0, angle: float = 0.0
-) -> np.ndarray:
-    """``pose`` moved ``distance`` m in a random direction and turned ``angle`` rad about a
-    random axis through its origin (for checking that the success test can fail)."""
-    out = pose.copy()
-    if distance:
-        d = rng.normal(size=3)
-        out[:3, 3] += distance * d / np.linalg.norm(d)
-    if angle:
-        axis = rng.normal(size=3)
-        out[:3, :3] = (
-            Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix() @ pose[:3, :3]
-        )
-    return out
-
-
-def run_episode(
-    env: Env,
-    perturbed: str | None = None,
-    kind: str | None = None,
-    rng: np.random.Generator | None = None,
-) -> dict:
-    """Execute every stage with the expert; success, reason and timing.
-
-    ``perturbed``: a stage name, or ``"all"``, whose expert action is perturbed by ``kind``
-    (a key of ``PERTURBATIONS``). A pose is moved or turned once; the turn's direction is
-    turned by the same fixed rotation at every control step (a 3 cm shift does not apply
-    to a direction).
-    """
-    t0 = time.perf_counter()
-    out = {"success": True, "reason": "", "stages": []}
-    for stage in env.stages:
-        target = env.expert(stage)
-        pose, direction = target["pose"], target["direction"]
-        if stage == "turn":
-            direction = env.expert_direction()
-        if perturbed in (stage, "all"):
-            dist, ang = PERTURBATIONS[kind]
-            pose = perturb(pose, rng, dist, ang)
-            if stage == "turn" and ang:
-                direction = _turned(direction, perturb(np.eye(4), rng, 0.0, ang)[:3, :3])
-        res = env.execute(stage, pose, direction)
-        out["stages"].append({"stage": stage, **res})
-        if not res["success"]:
-            out.update(success=False, reason=f"{stage}: {res['reason']}")
-            break
-    out["execute_s"] = time.perf_counter() - t0
-    return out
-
-
-def _turned(direction, rotation: np.ndarray):
-    """A closed-loop direction whose every output is rotated by ``rotation``."""
-
-    def turned(xyz, rgb):
-        return rotation @ direction(xyz, rgb)
-
-    turned.uses_observation = getattr(direction, "uses_observation", True)
-    return turned
 
 
 def save_cloud_figure(
@@ -120,14 +55,6 @@ def save_cloud_figure(
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
     plt.close(fig)
-
-
-def write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 def markdown(report: dict) -> str:
@@ -255,7 +182,7 @@ def main(argv: list[str] | None = None) -> None:
                         f"{task} / {setting} (seed {seed})",
                         args.figures / f"sim_{task}_{setting}.png",
                     )
-                ep = run_episode(env)
+                ep = run_episode(env, Expert(env)).to_dict()
                 exe_t.append(ep["execute_s"])
                 episodes.append(
                     {"seed": seed, "attempt": env.attempt, "target_points": n_target, **ep}
@@ -281,8 +208,8 @@ def main(argv: list[str] | None = None) -> None:
                     desc=f"perturbed {task} {stage} {kind}",
                     leave=False,
                 ):
-                    ep = run_episode(make(task, "T", seed), stage, kind, rng)
-                    fails += not ep["success"]
+                    env = make(task, "T", seed)
+                    fails += not run_episode(env, PerturbedExpert(env, stage, kind, rng)).success
                 rates[kind] = fails / args.perturbed_episodes
             report["perturbed"][task][stage] = rates
     report["timing"] = {
@@ -295,8 +222,8 @@ def main(argv: list[str] | None = None) -> None:
         "execute_max_s": float(np.max(exe_t)),
         "make_median_s": float(np.median(make_t)),
     }
-    write_atomic(args.out / "oracle.json", json.dumps(report, indent=1))
-    write_atomic(args.out / "oracle.md", markdown(report))
+    write_json(args.out / "oracle.json", report)
+    write_text(args.out / "oracle.md", markdown(report))
     print(markdown(report))
 
 

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from riemann.files import write_text
 from riemann.sim.env import make
-from riemann.sim.oracle import run_episode, write_atomic
+from riemann.sim.runner import Expert, run_episode
 from riemann.sim.settings import TASKS, TEST_SEED_START
 
 
@@ -34,7 +35,7 @@ def measure(episodes: int, repeats: int) -> dict:
                 t = time.perf_counter()
                 env.observe()
                 obs.append(time.perf_counter() - t)
-            exe.append(run_episode(env)["execute_s"])
+            exe.append(run_episode(env, Expert(env)).execute_s)
         out["tasks"][task] = {"observe_s": obs, "execute_s": exe}
     return out
 
@@ -72,7 +73,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     load = os.getloadavg()
     text = markdown(measure(args.episodes, args.repeats), load)
-    write_atomic(args.out, text)
+    write_text(args.out, text)
     print(text)
 
 

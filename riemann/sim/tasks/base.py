@@ -85,9 +85,15 @@ def result(success: bool, reason: str) -> dict:
 
 
 class Task:
-    """Common machinery: objects, the gripper, contacts, the feasibility test."""
+    """Common machinery: objects, the gripper, contacts, the feasibility test.
+
+    A task declares its ``stages`` (from :data:`~riemann.sim.settings.STAGES`) and the
+    ``direction_stages`` among them, which execute a motion along a direction that is
+    re-read from a fresh observation at every control step (a closed loop).
+    """
 
     name: str = ""
+    direction_stages: tuple[str, ...] = ()
     target_parts: list[trimesh.Trimesh]
     receiver_pose: np.ndarray | None = None
 
@@ -140,6 +146,28 @@ class Task:
     def target_pose(self) -> np.ndarray:
         """World pose of the target object (the faucet's base for Turn Faucet)."""
         return to_matrix(self.target_entity.pose)
+
+    def target_ids(self) -> set[int]:
+        """Renderer ids of every entity that belongs to the target object."""
+        return {self.target_entity.per_scene_id}
+
+    def expert(self, stage: str) -> dict:
+        """The expert's target for ``stage`` now: ``{"pose": (4, 4), "direction": (3,) | None}``."""
+        raise NotImplementedError
+
+    def expert_direction(self) -> np.ndarray:
+        """The expert's direction now, for a stage in ``direction_stages``."""
+        raise ValueError(f"{self.name} has no direction stage")
+
+    def execute(
+        self,
+        stage: str,
+        pose: np.ndarray,
+        direction: Direction | None,
+        observe: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
+    ) -> dict:
+        """Execute ``stage`` in physics; ``observe`` serves a closed-loop ``direction``."""
+        raise NotImplementedError
 
     def settle(self, steps: int) -> None:
         """Let physics settle the dropped objects (gripper parked)."""
@@ -244,6 +272,53 @@ class Task:
         g.park()
         g.step(SETTLE_STEPS)
         return None
+
+
+class PickAndPlace(Task):
+    """A task of two stages: pick the target object, place it on the receiver.
+
+    Subclasses give the grasp ``G`` (:meth:`grasp`, TCP in the object frame), the goal
+    ``H`` (:meth:`goal_pose`, the object in the receiver frame) and the physics check of a
+    placement (:meth:`place`); the expert's targets, the feasibility test and the pick are
+    shared.
+    """
+
+    receiver: sapien.Entity
+
+    def grasp(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def goal_pose(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def place(self, pose: np.ndarray) -> dict:
+        """Carry the held object to ``pose``, release it, check where it came to rest."""
+        raise NotImplementedError
+
+    def expert(self, stage: str) -> dict:
+        if stage == "pick":
+            return {"pose": self.target_pose() @ self.grasp(), "direction": None}
+        in_gripper = np.linalg.inv(self.gripper.tcp_pose()) @ self.target_pose()
+        if not self.held(self.target_entity):
+            in_gripper = np.linalg.inv(self.grasp())
+        return {
+            "pose": self.receiver_pose @ self.goal_pose() @ np.linalg.inv(in_gripper),
+            "direction": None,
+        }
+
+    def resting(self) -> str | None:
+        return resting_check(self.target_entity, self.layout.target)
+
+    def feasible(self) -> str | None:
+        pose = self.expert("pick")["pose"]
+        pre = pose.copy()
+        pre[:3, 3] -= PRE_DISTANCE * pose[:3, 2]
+        return self.path_clear(pose, pre)
+
+    def execute(self, stage, pose, direction=None, observe=None) -> dict:
+        if stage == "pick":
+            return self.pick(pose, self.target_entity)
+        return self.place(pose)
 
 
 def jsonable(value):

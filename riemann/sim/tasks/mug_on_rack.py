@@ -16,19 +16,11 @@ import numpy as np
 from riemann.assets import RackParams, load_user_parts, mug_parts, peg_frame, rack_parts
 from riemann.assets.mug import mug_keypoints
 from riemann.sim.table import REGIONS
-from riemann.sim.tasks.base import (
-    PRE_DISTANCE,
-    Direction,
-    Task,
-    frame,
-    lowest_point,
-    resting_check,
-    result,
-)
+from riemann.sim.tasks.base import PickAndPlace, frame, lowest_point, result
 from riemann.sim.tasks.instances import all_instances
 
 
-class MugOnRack(Task):
+class MugOnRack(PickAndPlace):
     """Pick the mug by its rim (opposite the handle); hang it by the handle on the top peg."""
 
     name = "mug_on_rack"
@@ -40,7 +32,9 @@ class MugOnRack(Task):
             load_user_parts(user_mesh, self.params.color) if user_mesh else mug_parts(self.params)
         )
         self.rack_params = RackParams()
-        self.rack = self.place_receiver(rack_parts(self.rack_params), "rack", 0.17, 0.7)
+        self.rack = self.receiver = self.place_receiver(
+            rack_parts(self.rack_params), "rack", 0.17, 0.7
+        )
         self.rack_pose = self.receiver_pose
         self.rim, self.hole = mug_keypoints(self.target_parts)
         self.mug = self.place_target("mug", density=400.0)
@@ -53,7 +47,7 @@ class MugOnRack(Task):
         """``G``: the TCP in the mug frame, approaching the rim from above, closing radially."""
         return frame(np.array([0, 1.0, 0]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), self.rim)
 
-    def hang_pose(self) -> np.ndarray:
+    def goal_pose(self) -> np.ndarray:
         """``H``: the mug in the rack frame with the top peg through its handle hole.
 
         The handle points up and the hole's axis (mug y) lies along the peg, so the mug
@@ -78,29 +72,7 @@ class MugOnRack(Task):
         off = float(np.linalg.norm(hole - along * axis))
         return 0.0 < along < peg.length + self.rack_params.pole_radius and off < 0.025
 
-    def expert(self, stage: str) -> dict:
-        if stage == "pick":
-            return {"pose": self.target_pose() @ self.grasp(), "direction": None}
-        in_gripper = np.linalg.inv(self.gripper.tcp_pose()) @ self.target_pose()
-        if not self.held(self.mug):
-            in_gripper = np.linalg.inv(self.grasp())
-        return {
-            "pose": self.rack_pose @ self.hang_pose() @ np.linalg.inv(in_gripper),
-            "direction": None,
-        }
-
-    def resting(self):
-        return resting_check(self.mug, self.layout.target)
-
-    def feasible(self):
-        pose = self.expert("pick")["pose"]
-        pre = pose.copy()
-        pre[:3, 3] -= PRE_DISTANCE * pose[:3, 2]
-        return self.path_clear(pose, pre)
-
-    def execute(self, stage: str, pose: np.ndarray, direction: Direction | None) -> dict:
-        if stage == "pick":
-            return self.pick(pose, self.mug)
+    def place(self, pose: np.ndarray) -> dict:
         peg_axis = self.rack_pose[:3, :3] @ self.rack_params.top_peg().axis()
         pre = pose.copy()
         pre[:3, 3] += 0.12 * peg_axis

@@ -15,21 +15,13 @@ from __future__ import annotations
 import numpy as np
 
 from riemann.assets import ShelfParams, load_user_parts, plane_parts, shelf_parts
-from riemann.sim.tasks.base import (
-    PRE_DISTANCE,
-    Direction,
-    Task,
-    frame,
-    lowest_point,
-    resting_check,
-    result,
-)
+from riemann.sim.tasks.base import PickAndPlace, frame, lowest_point, result
 from riemann.sim.tasks.instances import all_instances
 
 BACK_OFF = 0.04  # after release, up along the approach axis: the fingertips clear the body
 
 
-class PlaneOnShelf(Task):
+class PlaneOnShelf(PickAndPlace):
     """Pick the plane by the middle of its body; put it on the shelf's two supports."""
 
     name = "plane_on_shelf"
@@ -42,7 +34,7 @@ class PlaneOnShelf(Task):
         )
         self.shelf_params = ShelfParams()
         sp = self.shelf_params
-        self.shelf = self.place_receiver(
+        self.shelf = self.receiver = self.place_receiver(
             shelf_parts(sp),
             "shelf",
             float(np.hypot(sp.width, sp.depth)) / 2 + 0.01,
@@ -71,29 +63,7 @@ class PlaneOnShelf(Task):
         H[:3, 3] = [0.0, 0.0, self.shelf_params.support_top() + 0.005]
         return H
 
-    def expert(self, stage: str) -> dict:
-        if stage == "pick":
-            return {"pose": self.target_pose() @ self.grasp(), "direction": None}
-        in_gripper = np.linalg.inv(self.gripper.tcp_pose()) @ self.target_pose()
-        if not self.held(self.plane):
-            in_gripper = np.linalg.inv(self.grasp())
-        return {
-            "pose": self.shelf_pose @ self.goal_pose() @ np.linalg.inv(in_gripper),
-            "direction": None,
-        }
-
-    def resting(self):
-        return resting_check(self.plane, self.layout.target)
-
-    def feasible(self):
-        pose = self.expert("pick")["pose"]
-        pre = pose.copy()
-        pre[:3, 3] -= PRE_DISTANCE * pose[:3, 2]
-        return self.path_clear(pose, pre)
-
-    def execute(self, stage: str, pose: np.ndarray, direction: Direction | None) -> dict:
-        if stage == "pick":
-            return self.pick(pose, self.plane)
+    def place(self, pose: np.ndarray) -> dict:
         pre = pose.copy()
         pre[:3, 3] -= 0.15 * self.shelf_pose[:3, 1]  # out of the open front
         # Back off only as far as clears the fuselage: the top board is close above.

@@ -33,6 +33,7 @@ class TurnFaucet(Task):
     """Reach the push pose beside the lever tip; push along the opening direction."""
 
     name = "turn_faucet"
+    direction_stages = ("turn",)
 
     def __init__(self, scene, layout, gripper, user_mesh=None):
         super().__init__(scene, layout, gripper, user_mesh)
@@ -64,6 +65,9 @@ class TurnFaucet(Task):
     def target_entity(self):
         return self.faucet.get_links()[0].entity
 
+    def target_ids(self) -> set[int]:
+        return {li.entity.per_scene_id for li in self.faucet.get_links()}
+
     def angle(self) -> float:
         """Current handle angle (radians, 0 = closed)."""
         return float(self.faucet.get_qpos()[0])
@@ -85,7 +89,7 @@ class TurnFaucet(Task):
         )
         return self.handle_frame() @ local
 
-    def opening_direction(self) -> np.ndarray:
+    def expert_direction(self) -> np.ndarray:
         """Unit tangent of the lever at the push radius for opening (world frame)."""
         return self.handle_frame()[:3, 1].copy()
 
@@ -96,7 +100,7 @@ class TurnFaucet(Task):
             "pose": self.gripper.tcp_pose()
             if self.gripper.tcp_pose()[2, 3] < 2
             else self.push_pose(),
-            "direction": self.opening_direction(),
+            "direction": self.expert_direction(),
         }
 
     def feasible(self):

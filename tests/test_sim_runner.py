@@ -1,0 +1,71 @@
+"""The one episode loop with the expert, a perturbed expert and a stand-in network."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from riemann.sim import TEST_SEED_START, make
+from riemann.sim.runner import (
+    Action,
+    ClosedLoopDirection,
+    Expert,
+    Observation,
+    PerturbedExpert,
+    run_episode,
+)
+
+SEED = TEST_SEED_START + 7
+
+
+def test_expert_succeeds_in_every_stage_with_zero_error():
+    env = make("mug_on_rack", "T", SEED)
+    seen = []
+    result = run_episode(env, Expert(env), lambda stage, obs, target: seen.append(stage))
+    assert result.success and result.reason == ""
+    assert seen == ["pick", "place"] == [s.stage for s in result.stages]
+    for s in result.stages:
+        assert s.success and s.geodesic == pytest.approx(0, abs=1e-9)
+        assert s.observe_s is None  # the expert reads the simulator: nothing was rendered
+
+
+def test_a_failed_stage_ends_the_episode_and_its_error_is_measured():
+    env = make("mug_on_rack", "T", SEED)
+    result = run_episode(env, PerturbedExpert(env, "pick", "3cm", np.random.default_rng(0)))
+    pick = result.stages[0]
+    assert pick.translation_error == pytest.approx(0.03)
+    assert pick.rotation_error_deg == pytest.approx(0, abs=1e-6)
+    assert pick.geodesic == pytest.approx(0.03)
+    if not result.success:
+        assert result.reason.startswith("pick: ") and len(result.stages) == 1
+
+
+class CloudReader:
+    """A stand-in network: reads the stage's cloud, answers with the expert's target
+    (for the direction, the expert's, but only after seeing a fresh cloud each step)."""
+
+    def __init__(self, env):
+        self.env, self.clouds = env, []
+
+    def act(self, stage: str, observation: Observation) -> Action:
+        self.clouds.append(observation.xyz.shape)
+        target = self.env.expert(stage)
+        if stage not in self.env.direction_stages:
+            return Action(target["pose"])
+
+        def read(xyz, rgb):
+            self.clouds.append(xyz.shape)
+            return self.env.expert_direction()
+
+        return Action(target["pose"], ClosedLoopDirection(read, target["direction"]))
+
+
+def test_a_closed_loop_policy_sees_a_fresh_cloud_at_every_control_step():
+    env = make("turn_faucet", "T", SEED)
+    policy = CloudReader(env)
+    result = run_episode(env, policy)
+    assert result.success, result.reason
+    grasp, turn = result.stages
+    assert grasp.observe_s is not None and grasp.observe_s > 0
+    assert turn.direction_error_deg == pytest.approx(0, abs=1e-6)
+    assert len(policy.clouds) >= 2 + 3 and set(policy.clouds) == {(8192, 3)}
