@@ -1,16 +1,27 @@
-"""``python -m riemann.evaluate``: SE(3) geodesic error of a trained policy on demo files.
+"""``python -m riemann.evaluate``: a trained policy in physics, or on demonstration files.
+
+In physics (paper Tables 1-2)::
+
+    python -m riemann.evaluate --task mug_on_rack --checkpoints pick=P.ckpt place=Q.ckpt \
+        --settings T NI NP DO ALL --episodes 20 --seed 100000 --out results/eval/mug_on_rack
+
+runs each test episode with the policy acting in every stage it has a checkpoint for (the
+expert in the others) and writes success with Wilson intervals, per-stage geodesic errors,
+failure reasons and predict times (:mod:`riemann.rollout`); a rerun resumes.
+
+Offline, on demonstration files::
+
+    python -m riemann.evaluate --checkpoint CKPT --demos DIR [DIR ...] --out r.json
 
 Each demonstration's expert pose is the ground truth for the scene it holds, so the mean
-geodesic distance over a folder of held-out episodes measures the policy directly.
-Writes per-episode results and the aggregate as JSON (atomically) when ``--out`` is given.
+geodesic distance over a folder of held-out episodes measures the policy directly, and
+:func:`stage_errors` says which network an error comes from.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import tempfile
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +29,7 @@ import torch
 from tqdm import tqdm
 
 from riemann.data.demo import Demo, list_demos, read_demo
+from riemann.files import write_json
 from riemann.geometry import geodesic_distance, rotation_angle
 from riemann.model import RiEMannPolicy
 
@@ -74,39 +86,87 @@ def evaluate_demos(policy: RiEMannPolicy, directory: str | Path) -> dict:
             example = (demo.xyz, demo.rgb, demo.pose, pose)
     keys = [k for k in episodes[0] if k != "file"]
     means = {f"mean_{k}": float(np.mean([e[k] for e in episodes])) for k in keys}
-    return {"directory": str(directory), "episodes": episodes, "example": example, **means,
-            "median_geodesic": float(np.median([e["geodesic"] for e in episodes]))}
+    return {
+        "directory": str(directory),
+        "episodes": episodes,
+        "example": example,
+        **means,
+        "median_geodesic": float(np.median([e["geodesic"] for e in episodes])),
+    }
 
 
 def summary_line(r: dict) -> str:
     """One line of an :func:`evaluate_demos` result: the means, stage by stage."""
-    cm = {k: 100 * r[f"mean_{k}"] for k in
-          ("saliency_error", "translation_error", "translation_error_true_roi")}
-    return (f"{len(r['episodes'])} episodes, mean geodesic {r['mean_geodesic']:.4f}; "
-            f"saliency {cm['saliency_error']:.1f} cm, translation {cm['translation_error']:.1f} "
-            f"cm ({cm['translation_error_true_roi']:.1f} with the true ROI), rotation "
-            f"{r['mean_rotation_error_deg']:.1f} deg "
-            f"({r['mean_rotation_error_deg_true_pool']:.1f} pooled at the true point)")
+    cm = {
+        k: 100 * r[f"mean_{k}"]
+        for k in ("saliency_error", "translation_error", "translation_error_true_roi")
+    }
+    return (
+        f"{len(r['episodes'])} episodes, mean geodesic {r['mean_geodesic']:.4f}; "
+        f"saliency {cm['saliency_error']:.1f} cm, translation {cm['translation_error']:.1f} "
+        f"cm ({cm['translation_error_true_roi']:.1f} with the true ROI), rotation "
+        f"{r['mean_rotation_error_deg']:.1f} deg "
+        f"({r['mean_rotation_error_deg_true_pool']:.1f} pooled at the true point)"
+    )
 
 
-def write_json(path: str | Path, data: dict) -> None:
-    """Write ``data`` as JSON atomically (temporary file, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2)
-    os.chmod(tmp, 0o644)  # mkstemp makes it private; results are for everyone to read
-    os.replace(tmp, path)
+def parse_checkpoints(items: list[str]) -> dict[str, str]:
+    """``["pick=a.ckpt", "place=b.ckpt"]`` -> ``{"pick": "a.ckpt", "place": "b.ckpt"}``."""
+    out = {}
+    for item in items:
+        stage, sep, path = item.partition("=")
+        if not sep or not stage or not path:
+            raise ValueError(f"--checkpoints takes STAGE=CKPT items, got {item!r}")
+        if stage in out:
+            raise ValueError(f"--checkpoints names stage {stage!r} twice")
+        out[stage] = path
+    return out
 
 
 def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--checkpoint", required=True, help="a training checkpoint (.ckpt)")
-    parser.add_argument("--demos", required=True, nargs="+", help="folders of demo files")
-    parser.add_argument("--out", help="JSON file for the results")
-    parser.add_argument("--figure", help="PNG: the first episode of each folder, frames drawn")
+    from riemann.sim import SETTINGS, TASKS, TEST_SEED_START
+
+    parser = argparse.ArgumentParser(
+        prog="python -m riemann.evaluate", description=__doc__.splitlines()[0]
+    )
+    physics = parser.add_argument_group("in physics")
+    physics.add_argument("--task", choices=TASKS)
+    physics.add_argument("--checkpoints", nargs="+", metavar="STAGE=CKPT")
+    physics.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=SETTINGS)
+    physics.add_argument("--episodes", type=int, default=20, help="per setting")
+    physics.add_argument("--seed", type=int, default=TEST_SEED_START, help="first test seed")
+    physics.add_argument("--figures", help="folder for one figure per setting")
+    offline = parser.add_argument_group("on demonstration files")
+    offline.add_argument("--checkpoint", help="a training checkpoint (.ckpt)")
+    offline.add_argument("--demos", nargs="+", help="folders of demo files")
+    offline.add_argument("--figure", help="PNG: the first episode of each folder, frames drawn")
+    parser.add_argument("--out", help="physics: a folder; demos: a JSON file")
     args = parser.parse_args(argv)
+    if args.task is not None:
+        from riemann.rollout import evaluate_in_physics, report_rows
+        from riemann.tables import markdown_table
+
+        if not args.checkpoints:
+            parser.error("--task needs --checkpoints STAGE=CKPT [STAGE=CKPT ...]")
+        if args.episodes < 1:
+            parser.error(f"--episodes must be at least 1, got {args.episodes}")
+        try:
+            report = evaluate_in_physics(
+                args.task,
+                parse_checkpoints(args.checkpoints),
+                args.settings,
+                args.episodes,
+                args.seed,
+                args.out,
+                figures=args.figures,
+            )
+        except ValueError as e:  # bad checkpoint, stage or seeds: nothing was written
+            print(f"error: {e}", file=sys.stderr)
+            raise SystemExit(2) from e
+        print(markdown_table(*report_rows(report)))
+        return report
+    if not (args.checkpoint and args.demos):
+        parser.error("give --task and --checkpoints (physics) or --checkpoint and --demos")
     policy = RiEMannPolicy.load(args.checkpoint)
     results = {str(d): evaluate_demos(policy, d) for d in args.demos}
     for d, r in results.items():
@@ -114,8 +174,10 @@ def main(argv: list[str] | None = None) -> dict:
     if args.figure:
         figure_of(results, args.figure)
     if args.out:
-        write_json(args.out, {d: {k: v for k, v in r.items() if k != "example"}
-                              for d, r in results.items()})
+        write_json(
+            args.out,
+            {d: {k: v for k, v in r.items() if k != "example"} for d, r in results.items()},
+        )
     return results
 
 
@@ -124,8 +186,10 @@ def figure_of(results: dict, path: str | Path) -> Path:
     every episode's geodesic distance."""
     from riemann.plots import plot_predictions
 
-    scenes = [(*r["example"], f"{Path(d).name}: D_geo {r['episodes'][0]['geodesic']:.3f}")
-              for d, r in results.items()]
+    scenes = [
+        (*r["example"], f"{Path(d).name}: D_geo {r['episodes'][0]['geodesic']:.3f}")
+        for d, r in results.items()
+    ]
     errors = [[e["geodesic"] for e in r["episodes"]] for r in results.values()]
     return plot_predictions(scenes, path, errors=errors)
 

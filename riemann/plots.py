@@ -49,11 +49,63 @@ def plot_predictions(
             bars.bar(np.arange(len(errors[k])), errors[k], color="tab:gray")
             bars.set_xlabel("episode")
             bars.set_ylabel("geodesic distance")
-            bars.set_title(f"mean {np.mean(errors[k]):.3f}, median {np.median(errors[k]):.3f}",
-                           fontsize=9)
+            bars.set_title(
+                f"mean {np.mean(errors[k]):.3f}, median {np.median(errors[k]):.3f}", fontsize=9
+            )
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_saliency(
+    policy,
+    xyz: np.ndarray,
+    rgb: np.ndarray,
+    expert_pose: np.ndarray,
+    title: str,
+    path: str | Path,
+    zoom: float = 0.15,
+) -> Path:
+    """What a policy saw and did on one scene: left, the whole pre-processed cloud coloured
+    by phi's saliency weights; right, the points within ``zoom`` of the expert's target in
+    their own colours, with the expert's (solid) and the predicted (dashed) gripper frames.
+    ``policy``: a :class:`riemann.model.RiEMannPolicy`."""
+    import torch
+
+    pts, col = policy.preprocess(xyz, rgb)
+    param = next(policy.parameters())
+    with torch.no_grad():
+        out = policy(
+            [torch.as_tensor(pts, dtype=param.dtype)], [torch.as_tensor(col, dtype=param.dtype)]
+        )
+    weights = torch.softmax(out.saliency_logits, 0).double().numpy()
+    pred = out.pose[0].double().numpy()
+    fig = plt.figure(figsize=(11, 5))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    order = np.argsort(weights)  # the salient points drawn last, on top
+    sc = ax.scatter(*pts[order].T, c=weights[order], cmap="viridis", s=2, depthshade=False)
+    fig.colorbar(sc, ax=ax, shrink=0.6, label="saliency weight")
+    ax.set_box_aspect(np.maximum(np.ptp(pts, axis=0), 1e-3))
+    ax.set_title(f"{title}\nsaliency over {len(pts)} points", fontsize=9)
+    ax = fig.add_subplot(1, 2, 2, projection="3d")
+    centre = expert_pose[:3, 3]
+    near = np.all(np.abs(pts - centre) < zoom, axis=1)
+    ax.scatter(*pts[near].T, c=np.clip(col[near], 0, 1), s=5, depthshade=False)
+    draw_frame(ax, expert_pose, zoom / 3, "-")
+    draw_frame(ax, pred, zoom / 3, "--")
+    for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
+        set_lim(c - zoom, c + zoom)
+    from riemann.geometry import geodesic_distance
+
+    d = float(geodesic_distance(expert_pose, pred))
+    ax.set_title(f"expert (solid) and predicted (dashed) frames, D_geo {d:.3f}", fontsize=9)
+    ax.set_axis_off()
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -23,7 +23,8 @@ import pytest
 
 from riemann.data.demo import demo_dir
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
-from riemann.evaluate import evaluate_demos, figure_of, write_json
+from riemann.evaluate import evaluate_demos, figure_of
+from riemann.files import write_json
 from riemann.fit import main
 from riemann.model import RiEMannPolicy
 
@@ -46,32 +47,45 @@ def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path, backbone):
     write_synthetic_demos(resting, range(2000, 2020), rotation="so3")
     out = tmp_path / "fit"
     start = time.perf_counter()
-    main([
-        f"--trainer.max_epochs={EPOCHS}", "--trainer.enable_progress_bar=false",
-        f"--trainer.default_root_dir={out}",
-        f'--trainer.logger=[{{"class_path": "lightning.pytorch.loggers.CSVLogger", '
-        f'"init_args": {{"save_dir": "{out}"}}}}]',
-        f'--trainer.callbacks=[{{"class_path": "lightning.pytorch.callbacks.ModelCheckpoint", '
-        f'"init_args": {{"dirpath": "{out}/ckpt", "monitor": "val/geodesic", '
-        f'"filename": "best"}}}}]',
-        f"--data.root={root}", "--data.val_setting=val", "--data.synthetic_episodes=0",
-        "--data.batch_size=1",
-        f'--model.model_overrides={{"backbone": "{backbone}"}}',
-        # The recipe is conf/fit.yaml's (the default config), its decay at half the epochs.
-        f"--model.lr_step_epochs={EPOCHS // 2}", *EXTRA_ARGS,
-    ])
+    main(
+        [
+            f"--trainer.max_epochs={EPOCHS}",
+            "--trainer.enable_progress_bar=false",
+            f"--trainer.default_root_dir={out}",
+            f'--trainer.logger=[{{"class_path": "lightning.pytorch.loggers.CSVLogger", '
+            f'"init_args": {{"save_dir": "{out}"}}}}]',
+            f'--trainer.callbacks=[{{"class_path": "lightning.pytorch.callbacks.ModelCheckpoint", '
+            f'"init_args": {{"dirpath": "{out}/ckpt", "monitor": "val/geodesic", '
+            f'"filename": "best"}}}}]',
+            f"--data.root={root}",
+            "--data.val_setting=val",
+            "--data.synthetic_episodes=0",
+            "--data.batch_size=1",
+            f'--model.model_overrides={{"backbone": "{backbone}"}}',
+            # The recipe is conf/fit.yaml's (the default config), its decay at half the epochs.
+            f"--model.lr_step_epochs={EPOCHS // 2}",
+            *EXTRA_ARGS,
+        ]
+    )
     minutes = (time.perf_counter() - start) / 60
     policy = RiEMannPolicy.load(out / "ckpt" / "best.ckpt")
     same, rotated = evaluate_demos(policy, z90), evaluate_demos(policy, so3)
     on_table = evaluate_demos(policy, resting)
     summary = {"backbone": backbone, "epochs": EPOCHS, "train_minutes": minutes}
     for name, result in (("z90", same), ("so3", rotated), ("so3_resting", on_table)):
-        summary.update({f"{name}_{k}": v for k, v in result.items()  # every stage's error
-                        if k.startswith(("mean_", "median_"))})
+        summary.update(
+            {
+                f"{name}_{k}": v
+                for k, v in result.items()  # every stage's error
+                if k.startswith(("mean_", "median_"))
+            }
+        )
     report = Path(os.environ.get("RIEMANN_LEARNING_OUT", tmp_path)) / f"cpu_{backbone}.json"
     write_json(report, summary)
-    figure_of({"held-out z90": same, "held-out so3": rotated, "so3 resting": on_table},
-              report.with_suffix(".png"))
+    figure_of(
+        {"held-out z90": same, "held-out so3": rotated, "so3 resting": on_table},
+        report.with_suffix(".png"),
+    )
     print(json.dumps(summary))
     assert same["mean_geodesic"] < 0.10
     assert rotated["mean_geodesic"] < 0.15

@@ -1,0 +1,319 @@
+"""Trained policies in the simulator: the join of :mod:`riemann.model` and :mod:`riemann.sim`.
+
+:class:`NetworkPolicy` puts one trained :class:`~riemann.model.RiEMannPolicy` per stage
+behind the runner's policy protocol (the expert acts in stages without a checkpoint);
+:func:`evaluate_in_physics` runs test episodes of every setting with it and aggregates
+them the way paper Tables 1-3 report: success with a Wilson 95 % interval, per-stage
+geodesic error against the expert's target for the state the policy saw, failure reasons,
+predict time. Episodes are appended to ``episodes.jsonl`` as they finish, so a rerun of the
+same evaluation resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from riemann.files import write_json, write_text
+from riemann.metrics import count_failures, summary, wilson_interval
+from riemann.model import RiEMannPolicy
+from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
+from riemann.sim.runner import Action, ClosedLoopDirection, Expert, Observation, Policy
+from riemann.sim.runner import run_episode as run_sim_episode
+from riemann.sim.tasks import TASK_CLASSES
+from riemann.tables import markdown_table, write_csv
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot act in the stage it was given for."""
+
+
+@dataclass
+class StageNetwork:
+    """A trained policy for one stage and where it came from."""
+
+    policy: RiEMannPolicy
+    path: Path
+    fingerprint: str  # of the checkpoint file's bytes
+    demos: dict[str, Any] = field(default_factory=dict)  # what it was trained on, if recorded
+
+
+def load_stage_networks(task: str, checkpoints: dict[str, str | Path]) -> dict[str, StageNetwork]:
+    """Load and check one checkpoint per stage of ``task``; every error names the file.
+
+    Checked before anything runs: the task and stage exist, the file is a RiEMann
+    checkpoint, a stage that moves along a direction gets a policy that predicts one, and
+    a checkpoint that recorded its demonstrations was trained on this task and stage.
+    """
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
+    direction_stages = TASK_CLASSES[task].direction_stages
+    out = {}
+    for stage, path in checkpoints.items():
+        path = Path(path)
+        if stage not in STAGES[task]:
+            raise CheckpointError(
+                f"{path}: {task} has no stage {stage!r}; expected one of {', '.join(STAGES[task])}"
+            )
+        if not path.is_file():
+            raise CheckpointError(f"{path}: no such checkpoint file (for stage {stage!r})")
+        try:
+            policy = RiEMannPolicy.load(path)
+            raw = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # torch raises many kinds on a file that is not a checkpoint
+            raise CheckpointError(f"{path}: not a RiEMann training checkpoint ({e})") from e
+        demos = raw.get("demos") or {}
+        if demos and (demos.get("task"), demos.get("stage")) != (task, stage):
+            raise CheckpointError(
+                f"{path}: trained on {demos.get('task')}/{demos.get('stage')} demonstrations, "
+                f"not {task}/{stage}"
+            )
+        if (stage in direction_stages) != policy.config.direction:
+            need = "predicts a direction" if stage in direction_stages else "predicts no direction"
+            raise CheckpointError(
+                f"{path}: stage {stage!r} of {task} needs a policy that {need} "
+                f"(the checkpoint's config has direction: {policy.config.direction})"
+            )
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        out[stage] = StageNetwork(policy, path, digest, demos)
+    return out
+
+
+class NetworkPolicy:
+    """Trained networks in the stages they were given for, ``fallback`` in the others.
+
+    A network that predicts a direction acts in closed loop: its direction is re-predicted
+    from every fresh observation. ``predict_s`` collects the time of every prediction.
+    """
+
+    def __init__(self, networks: dict[str, RiEMannPolicy], fallback: Policy | None = None):
+        self.networks, self.fallback = networks, fallback
+        self.predict_s: list[float] = []
+
+    def _predict(self, stage: str, xyz: np.ndarray, rgb: np.ndarray) -> dict:
+        t0 = time.perf_counter()
+        out = self.networks[stage].predict(xyz, rgb)
+        self.predict_s.append(time.perf_counter() - t0)
+        return out
+
+    def act(self, stage: str, observation: Observation) -> Action:
+        if stage not in self.networks:
+            if self.fallback is None:
+                raise ValueError(f"no network for stage {stage!r} and no fallback policy")
+            return self.fallback.act(stage, observation)
+        out = self._predict(stage, observation.xyz, observation.rgb)
+        if out["direction"] is None:
+            return Action(out["pose"])
+
+        def read(xyz: np.ndarray, rgb: np.ndarray) -> np.ndarray:
+            return self._predict(stage, xyz, rgb)["direction"]
+
+        return Action(out["pose"], ClosedLoopDirection(read, out["direction"]))
+
+
+def check_test_seeds(seeds: Iterable[int], networks: dict[str, StageNetwork]) -> None:
+    """Refuse test seeds a policy could have seen: below :data:`TEST_SEED_START` (the
+    demonstration range) or among the seeds its checkpoint recorded as demonstrations."""
+    seeds = list(seeds)
+    low = [s for s in seeds if s < TEST_SEED_START]
+    if low:
+        raise ValueError(
+            f"test seeds must be at least {TEST_SEED_START}: seeds {DEMO_SEEDS.start}.."
+            f"{DEMO_SEEDS.stop - 1} are demonstration seeds, and a policy must be tested on "
+            f"scenes it never saw (got {low[0]})"
+        )
+    for stage, net in networks.items():
+        seen = set(net.demos.get("seeds", ())) & set(seeds)
+        if seen:
+            raise ValueError(
+                f"{net.path}: the {stage} policy was trained on the scenes of seeds "
+                f"{sorted(seen)[:5]}, which are among the test seeds; choose other ones"
+            )
+
+
+def _fingerprint(task: str, networks: dict[str, StageNetwork], n_points: int) -> str:
+    parts = [task, str(n_points)] + [f"{s}={n.fingerprint}" for s, n in sorted(networks.items())]
+    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+
+
+def _load_done(path: Path, fingerprint: str) -> dict[tuple[str, int], dict]:
+    """Finished episodes of the same evaluation (same checkpoints), keyed by (setting, seed)."""
+    done = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                ep = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a line cut by a kill: that episode runs again
+            if ep.get("fingerprint") == fingerprint:
+                done[(ep["setting"], ep["seed"])] = ep
+    return done
+
+
+def evaluate_in_physics(
+    task: str,
+    checkpoints: dict[str, str | Path],
+    settings: Iterable[str] = SETTINGS,
+    episodes: int = 20,
+    seed: int = TEST_SEED_START,
+    out: str | Path | None = None,
+    n_points: int = 8192,
+    figures: str | Path | None = None,
+) -> dict:
+    """Run ``episodes`` test episodes (seeds ``seed ..``) of every setting with the networks
+    acting in their stages and the expert in the others; returns the report.
+
+    With ``out``, finished episodes go to ``out/episodes.jsonl`` (a rerun skips them) and
+    the report to ``out/evaluation.{json,csv,md}``. With ``figures``, the first episode of
+    each setting is drawn (``figures/<task>_<setting>.png``).
+    """
+    settings = list(settings)
+    for s in settings:
+        if s not in SETTINGS:
+            raise ValueError(f"unknown setting {s!r}; expected some of {', '.join(SETTINGS)}")
+    if not checkpoints:
+        raise ValueError(f"no checkpoint given; give STAGE=CKPT for some of {STAGES[task]}")
+    networks = load_stage_networks(task, checkpoints)
+    seeds = range(seed, seed + episodes)
+    check_test_seeds(seeds, networks)
+    fingerprint = _fingerprint(task, networks, n_points)
+    log = None if out is None else Path(out) / "episodes.jsonl"
+    done = {} if log is None else _load_done(log, fingerprint)
+    todo = [(s, k) for s in settings for k in seeds if (s, k) not in done]
+    records = dict(done)
+    policies = {stage: net.policy for stage, net in networks.items()}
+    for setting, k in tqdm(todo, desc=f"evaluate {task}", unit="episode"):
+        env = make(task, setting, k, n_points=n_points)
+        policy = NetworkPolicy(policies, fallback=Expert(env))
+        figure = None
+        if figures is not None and k == seeds[0]:
+            figure = Path(figures) / f"{task}_{setting}.png"
+        result = run_sim_episode(env, policy, _figure_recorder(policies, figure, task, setting, k))
+        record = {
+            "fingerprint": fingerprint,
+            "setting": setting,
+            "seed": k,
+            "predict_s": policy.predict_s,
+            **result.to_dict(),
+        }
+        records[(setting, k)] = record
+        if log is not None:
+            log.parent.mkdir(parents=True, exist_ok=True)
+            with log.open("a") as f:
+                f.write(json.dumps(record) + "\n")
+    report = aggregate(task, networks, settings, [records[(s, k)] for s in settings for k in seeds])
+    report.update(episodes_per_setting=episodes, first_seed=seed, n_points=n_points)
+    if out is not None:
+        write_report(report, Path(out))
+    return report
+
+
+def _figure_recorder(policies: dict[str, RiEMannPolicy], path: Path | None, task, setting, seed):
+    """A runner recorder that draws the first network stage of the episode to ``path``."""
+    if path is None:
+        return None
+    drawn = []
+
+    def record(stage: str, observation: Observation, target: dict) -> None:
+        if stage in policies and not drawn:
+            from riemann.plots import plot_saliency
+
+            title = f"{task} / {setting} (seed {seed}), {stage}"
+            plot_saliency(
+                policies[stage], observation.xyz, observation.rgb, target["pose"], title, path
+            )
+            drawn.append(stage)
+
+    return record
+
+
+def aggregate(
+    task: str, networks: dict[str, StageNetwork], settings: list[str], episodes: list[dict]
+) -> dict:
+    """Per setting: success and its Wilson interval, each stage's errors (over the episodes
+    that reached the stage), failure reasons and predict time."""
+    report = {
+        "task": task,
+        "checkpoints": {s: str(n.path) for s, n in networks.items()},
+        "settings": {},
+    }
+    for setting in settings:
+        eps = [e for e in episodes if e["setting"] == setting]
+        wins = sum(e["success"] for e in eps)
+        lo, hi = wilson_interval(wins, len(eps))
+        stages = {}
+        for stage in STAGES[task]:
+            rows = [s for e in eps for s in e["stages"] if s["stage"] == stage]
+            stages[stage] = {
+                "acted_by": "network" if stage in networks else "expert",
+                "reached": len(rows),
+                "succeeded": sum(r["success"] for r in rows),
+                "geodesic": summary([r["geodesic"] for r in rows]),
+                "translation_error": summary([r["translation_error"] for r in rows]),
+                "rotation_error_deg": summary([r["rotation_error_deg"] for r in rows]),
+            }
+            dirs = [r["direction_error_deg"] for r in rows if r.get("direction_error_deg")]
+            if dirs:
+                stages[stage]["direction_error_deg"] = summary(dirs)
+        report["settings"][setting] = {
+            "episodes": len(eps),
+            "successes": wins,
+            "success_rate": wins / len(eps),
+            "wilson95": [lo, hi],
+            "stages": stages,
+            "failures": count_failures([e["reason"] for e in eps if not e["success"]]),
+            "predict_s": summary([t for e in eps for t in e["predict_s"]]),
+            "seeds": [e["seed"] for e in eps],
+        }
+    return report
+
+
+def report_rows(report: dict) -> tuple[list[str], list[list]]:
+    """The report as one row per setting: success, interval, each stage's D_geo."""
+    stages = STAGES[report["task"]]
+    header = ["setting", "success", "95 % interval"]
+    for stage in stages:
+        header += [f"{stage} D_geo mean", f"{stage} D_geo median", f"{stage} acted by"]
+    header += ["predict s (median)", "failures"]
+    rows = []
+    for setting, r in report["settings"].items():
+        lo, hi = r["wilson95"]
+        row = [
+            setting,
+            f"{r['successes']}/{r['episodes']} ({r['success_rate']:.2f})",
+            f"[{lo:.2f}, {hi:.2f}]",
+        ]
+        for stage in stages:
+            g = r["stages"][stage]
+            row += [f"{g['geodesic']['mean']:.3f}", f"{g['geodesic']['median']:.3f}", g["acted_by"]]
+        fails = "; ".join(f"{k} ({v})" for k, v in r["failures"].items()) or "none"
+        row += [f"{r['predict_s']['median']:.3f}", fails]
+        rows.append(row)
+    return header, rows
+
+
+def write_report(report: dict, out: Path) -> None:
+    """``evaluation.json`` (everything), ``evaluation.csv`` and ``evaluation.md`` (the rows)."""
+    header, rows = report_rows(report)
+    write_json(out / "evaluation.json", report)
+    write_csv(out / "evaluation.csv", header, rows)
+    ckpts = ", ".join(f"{s}: `{p}`" for s, p in report["checkpoints"].items())
+    text = (
+        f"# {report['task']}: physics evaluation\n\n"
+        f"{report['episodes_per_setting']} test episodes per setting (seeds "
+        f"{report['first_seed']} on), {report['n_points']}-point clouds. Checkpoints: {ckpts}; "
+        "the expert acts in the other stages. D_geo of a stage is measured against the "
+        "expert's target for the state the policy saw, over the episodes that reached it.\n\n"
+        + markdown_table(header, rows)
+        + "\n"
+    )
+    write_text(out / "evaluation.md", text)
