@@ -7,22 +7,18 @@ trainer:
   devices: 1
   log_every_n_steps: 5
   default_root_dir: outputs/fit
-  logger:
-    - class_path: lightning.pytorch.loggers.CSVLogger
-      init_args: {save_dir: outputs/fit, name: csv}
-    - class_path: lightning.pytorch.loggers.WandbLogger
-      init_args: {save_dir: outputs/fit, project: riemann, offline: true}
+  # true: a CSV log and an offline wandb run under default_root_dir, where the checkpoint
+  # callbacks below write too (riemann/fit.py).
+  logger: true
   callbacks:
     # last.ckpt after every epoch, for `--ckpt_path outputs/fit/checkpoints/last.ckpt`.
     # (Lightning's `save_last` writes it only in epochs where the monitored metric improved.)
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
-        dirpath: outputs/fit/checkpoints
         filename: last
         enable_version_counter: false
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
-        dirpath: outputs/fit/checkpoints
         monitor: val/geodesic
         mode: min
         filename: "best-{epoch:03d}"

@@ -3,6 +3,10 @@
 With no arguments it runs the embedded default ``conf/fit.yaml``. Any option can be
 overridden (``--trainer.max_epochs 5``) or a config added (``--config my.yaml``);
 ``--print_config`` shows the resolved configuration, and ``--ckpt_path last`` resumes.
+Every output goes under ``--trainer.default_root_dir``: checkpoint callbacks without a
+``dirpath`` write to ``<root>/checkpoints``, and ``logger: true`` means a CSV log and an
+offline wandb run under ``<root>``. Every checkpoint records the demonstrations it was trained on
+(:class:`riemann.callbacks.RecordDemos`).
 """
 
 from __future__ import annotations
@@ -11,7 +15,9 @@ import os
 import sys
 
 from lightning.pytorch.cli import LightningCLI
+from lightning.pytorch.loggers import CSVLogger, Logger, WandbLogger
 
+from riemann.callbacks import RecordDemos
 from riemann.config import CONF_DIR, PolicyConfig
 from riemann.data.datamodule import RiEMannDataModule
 from riemann.module import RiEMannModule
@@ -25,9 +31,38 @@ def preprocess_of(model_config: str, model_overrides: dict | None) -> dict:
 class RiEMannCLI(LightningCLI):
     def add_arguments_to_parser(self, parser) -> None:
         parser.link_arguments(
-            ("model.model_config", "model.model_overrides"), "data.preprocess",
+            ("model.model_config", "model.model_overrides"),
+            "data.preprocess",
             compute_fn=preprocess_of,
         )
+
+    def before_instantiate_classes(self) -> None:
+        config = self.config[self.subcommand] if self.subcommand else self.config
+        root_outputs_at(config.trainer)
+
+    def instantiate_trainer(self, **kwargs):
+        trainer = self._get(self.config_init, "trainer", default={})
+        if trainer.get("logger") in (None, True):
+            kwargs["logger"] = default_loggers(trainer.get("default_root_dir") or "outputs/fit")
+        return super().instantiate_trainer(**kwargs)
+
+
+def root_outputs_at(trainer) -> None:
+    """Point checkpoint callbacks without a ``dirpath`` at ``<default_root_dir>/checkpoints``
+    (``trainer``: the parsed trainer section)."""
+    root = trainer.default_root_dir or "outputs/fit"
+    callbacks = trainer.callbacks if isinstance(trainer.callbacks, list) else []
+    for callback in callbacks:
+        if callback.class_path.endswith("ModelCheckpoint") and not callback.init_args.dirpath:
+            callback.init_args.dirpath = f"{root}/checkpoints"
+
+
+def default_loggers(root: str) -> list[Logger]:
+    """A CSV log and an offline wandb run under ``root``: ``logger: true`` in a config."""
+    return [
+        CSVLogger(root, name="csv"),
+        WandbLogger(save_dir=root, project="riemann", offline=True),
+    ]
 
 
 def main(args: list[str] | None = None) -> RiEMannCLI:
@@ -41,6 +76,7 @@ def main(args: list[str] | None = None) -> RiEMannCLI:
         args=args,
         parser_kwargs={"fit": {"default_config_files": [str(CONF_DIR / "fit.yaml")]}},
         save_config_kwargs={"overwrite": True},
+        trainer_defaults={"callbacks": [RecordDemos()]},
     )
 
 

@@ -8,10 +8,8 @@ import json
 import numpy as np
 import pytest
 import torch
-import yaml
 
 from riemann import RiEMannPolicy, evaluate
-from riemann.config import CONF_DIR
 from riemann.data.demo import read_demo
 from riemann.fit import main
 from riemann.geometry import geodesic_distance
@@ -23,14 +21,6 @@ TINY = {
 }
 
 
-def shipped_callbacks(out) -> str:
-    """The checkpoint callbacks of ``conf/fit.yaml``, writing into ``out/checkpoints``."""
-    callbacks = yaml.safe_load((CONF_DIR / "fit.yaml").read_text())["trainer"]["callbacks"]
-    for c in callbacks:
-        c["init_args"]["dirpath"] = str(out / "checkpoints")
-    return json.dumps(callbacks)
-
-
 def fit_args(root, out, epochs, *extra):
     return [
         f"--trainer.max_epochs={epochs}",
@@ -38,7 +28,6 @@ def fit_args(root, out, epochs, *extra):
         f"--trainer.default_root_dir={out}",
         f'--trainer.logger=[{{"class_path": "lightning.pytorch.loggers.CSVLogger", '
         f'"init_args": {{"save_dir": "{out}", "name": "csv"}}}}]',
-        f"--trainer.callbacks={shipped_callbacks(out)}",
         f"--model.model_overrides={json.dumps(TINY)}",
         f"--data.root={root}",
         "--data.synthetic_episodes=0",
@@ -59,6 +48,9 @@ def test_fit_writes_checkpoints_that_load_and_predict(synthetic_root, tmp_path):
     assert (tmp_path / "csv" / "version_0" / "config.yaml").exists()  # SaveConfigCallback
     policy = RiEMannPolicy.load(last)
     assert policy.config.saliency.channels == 4
+    demos = torch.load(last, weights_only=True)["demos"]  # what it was trained on
+    assert demos["task"] == "synthetic_mug" and demos["stage"] == "grasp_rim"
+    assert len(demos["seeds"]) == len(demos["files"]) == 5  # 6 episodes, 1 held out
     rng = np.random.default_rng(0)
     out = policy.predict(0.2 * rng.random((300, 3)), rng.random((300, 3)))
     assert out["pose"].shape == (4, 4) and out["direction"] is None
@@ -66,8 +58,18 @@ def test_fit_writes_checkpoints_that_load_and_predict(synthetic_root, tmp_path):
     # The evaluation front end on the same checkpoint: JSON per episode, and a figure.
     demos = synthetic_root / "synthetic_mug" / "grasp_rim" / "T"
     report, figure = tmp_path / "eval.json", tmp_path / "eval.png"
-    evaluate.main(["--checkpoint", str(last), "--demos", str(demos), "--out", str(report),
-                   "--figure", str(figure)])
+    evaluate.main(
+        [
+            "--checkpoint",
+            str(last),
+            "--demos",
+            str(demos),
+            "--out",
+            str(report),
+            "--figure",
+            str(figure),
+        ]
+    )
     result = json.loads(report.read_text())[str(demos)]
     assert len(result["episodes"]) == 6
     first = read_demo(demos / result["episodes"][0]["file"])
@@ -79,11 +81,24 @@ def test_fit_writes_checkpoints_that_load_and_predict(synthetic_root, tmp_path):
     assert figure.stat().st_size > 10_000
 
 
+def test_default_root_dir_moves_every_output(synthetic_root, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a stray write to outputs/fit would land here
+    out = tmp_path / "elsewhere"
+    args = [a for a in fit_args(synthetic_root, out, 1) if not a.startswith("--trainer.logger")]
+    main(args)  # conf/fit.yaml's loggers and checkpoint callbacks, no paths given
+    assert (out / "checkpoints" / "last.ckpt").exists()
+    assert (out / "csv" / "version_0" / "metrics.csv").exists() and (out / "wandb").is_dir()
+    assert not (tmp_path / "outputs").exists()
+
+
 def test_interrupted_training_resumes_from_last_checkpoint(synthetic_root, tmp_path):
     main(fit_args(synthetic_root, tmp_path, 1))  # "interrupted" after its first epoch
     assert logged_epochs(tmp_path, 0) == [0]
-    cli = main(fit_args(synthetic_root, tmp_path, 3,
-                        f"--ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}"))
+    cli = main(
+        fit_args(
+            synthetic_root, tmp_path, 3, f"--ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}"
+        )
+    )
     assert logged_epochs(tmp_path, 1) == [1, 2]  # continued at epoch 1, not from scratch
     assert cli.trainer.current_epoch == 3
 

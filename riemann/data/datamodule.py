@@ -87,9 +87,10 @@ class RiEMannDataModule(L.LightningDataModule):
     """Demos of one task stage from ``<root>/<task>/<stage>/<setting>/``.
 
     Validation episodes are the last ``val_fraction`` of the files (whole episodes, never
-    split), or every file of ``val_setting`` when given. With ``synthetic_episodes > 0``
-    and no files yet, synthetic demos (seeds 0..n-1) are generated first, so training runs
-    out of the box.
+    split), or every file of ``val_setting`` when given. With no files yet, demos are
+    generated first, so training runs out of the box: ``simulated_episodes > 0`` runs the
+    simulator's expert (:mod:`riemann.demos`, seeds 0..n-1, in ``setting`` and, for
+    validation, ``val_setting``), ``synthetic_episodes > 0`` writes the synthetic fixture.
     """
 
     def __init__(
@@ -100,11 +101,13 @@ class RiEMannDataModule(L.LightningDataModule):
         setting: str = "T",
         val_setting: str | None = None,
         episodes: int | None = None,
+        val_episodes: int | None = None,
         val_fraction: float = 0.2,
         batch_size: int = 2,
         num_workers: int = 0,
         augment: bool = True,
         synthetic_episodes: int = 0,
+        simulated_episodes: int = 0,
         preprocess: dict[str, Any] | None = None,
     ):
         super().__init__()
@@ -122,6 +125,15 @@ class RiEMannDataModule(L.LightningDataModule):
     def prepare_data(self) -> None:
         h = self.hparams
         directory = self._directory(h.setting)
+        if h.simulated_episodes > 0:
+            from riemann.demos import generate  # the simulator, only when asked for
+
+            wanted = {h.setting: h.simulated_episodes}
+            if h.val_setting is not None:
+                wanted.setdefault(h.val_setting, h.val_episodes or h.simulated_episodes)
+            for setting, n in wanted.items():
+                if not any(self._directory(setting).glob("*.npz")):
+                    generate(h.task, setting, n, 0, Path(h.root))
         if h.synthetic_episodes > 0 and not any(directory.glob("*.npz")):
             if h.task != TASK:
                 raise ValueError(f"synthetic demos exist for task {TASK!r} only, not {h.task!r}")
@@ -140,8 +152,13 @@ class RiEMannDataModule(L.LightningDataModule):
             train_files, val_files = files[: len(files) - n_val], files[len(files) - n_val :]
         if h.episodes is not None:
             train_files = train_files[: h.episodes]
+        if h.val_episodes is not None:
+            val_files = val_files[: h.val_episodes]
         aug = ColorAugmentation() if h.augment else None
-        self.train_set = DemoDataset([read_demo(f) for f in train_files], self.preprocess, aug)
+        train_demos = [read_demo(f) for f in train_files]
+        self.train_files = train_files
+        self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
+        self.train_set = DemoDataset(train_demos, self.preprocess, aug)
         self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
 
     def train_dataloader(self) -> DataLoader:

@@ -1,0 +1,75 @@
+"""Lightning callbacks of ``riemann.fit``: what a checkpoint records about its data, and the
+summary a user reads when training ends."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+
+
+class RecordDemos(L.Callback):
+    """Write the demonstrations a policy was trained on into its checkpoints
+    (``checkpoint["demos"]``: task, stage, setting, episode seeds, file names), so that
+    evaluation can refuse test scenes the policy saw and a checkpoint used for the wrong
+    task or stage."""
+
+    def on_save_checkpoint(self, trainer, pl_module, checkpoint: dict[str, Any]) -> None:
+        dm = trainer.datamodule
+        if dm is None or not hasattr(dm, "train_files"):
+            return
+        checkpoint["demos"] = {
+            "task": dm.hparams.task,
+            "stage": dm.hparams.stage,
+            "setting": dm.hparams.setting,
+            "seeds": sorted(dm.train_seeds),
+            "files": [p.name for p in dm.train_files],
+        }
+
+
+class HeldOutSummary(L.Callback):
+    """When training ends, score the best checkpoint on held-out demonstrations of each of
+    ``settings`` (``episodes`` each, demo seeds from ``seed``; simulated and cached under
+    the data root on first use) and print where the checkpoint is and how to evaluate it
+    in physics."""
+
+    def __init__(
+        self, settings: tuple[str, ...] = ("T", "NP"), episodes: int = 5, seed: int = 1000
+    ) -> None:
+        self.settings, self.episodes, self.seed = tuple(settings), episodes, seed
+
+    def on_fit_end(self, trainer, pl_module) -> None:
+        from riemann.sim import TASKS
+
+        if (
+            not trainer.is_global_zero
+            or trainer.fast_dev_run
+            or trainer.datamodule.hparams.task not in TASKS
+        ):
+            return
+        from riemann.demos import generate
+        from riemann.evaluate import evaluate_demos, summary_line
+        from riemann.model import RiEMannPolicy
+
+        dm = trainer.datamodule
+        h = dm.hparams
+        ckpt = Path(
+            trainer.checkpoint_callback.best_model_path
+            or trainer.checkpoint_callback.last_model_path
+            or ""
+        )
+        if not ckpt.is_file():
+            return
+        policy = RiEMannPolicy.load(ckpt)
+        lines = [f"\nbest checkpoint: {ckpt}"]
+        for setting in self.settings:
+            root = Path(h.root) / "held_out"
+            generate(h.task, setting, self.episodes, self.seed, root, skip_existing=True)
+            directory = root / h.task / h.stage / setting
+            lines.append(f"held-out {setting}: {summary_line(evaluate_demos(policy, directory))}")
+        lines.append(
+            "evaluate it in physics: python -m riemann.evaluate --task "
+            f"{h.task} --checkpoints {h.stage}={ckpt} --settings T NI NP DO ALL --episodes 20"
+        )
+        print("\n".join(lines))
