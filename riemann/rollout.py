@@ -192,6 +192,7 @@ def evaluate_in_physics(
     records = dict(done)
     policies = {stage: net.policy for stage, net in networks.items()}
     for setting, k in tqdm(todo, desc=f"evaluate {task}", unit="episode"):
+        t0 = time.perf_counter()
         env = make(task, setting, k, n_points=n_points)
         policy = NetworkPolicy(policies, fallback=Expert(env))
         figure = None
@@ -204,6 +205,7 @@ def evaluate_in_physics(
             "seed": k,
             "predict_s": policy.predict_s,
             **result.to_dict(),
+            "wall_s": time.perf_counter() - t0,  # building the scene included
         }
         records[(setting, k)] = record
         if log is not None:
@@ -211,7 +213,12 @@ def evaluate_in_physics(
             with log.open("a") as f:
                 f.write(json.dumps(record) + "\n")
     report = aggregate(task, networks, settings, [records[(s, k)] for s in settings for k in seeds])
-    report.update(episodes_per_setting=episodes, first_seed=seed, n_points=n_points)
+    report.update(
+        episodes_per_setting=episodes,
+        first_seed=seed,
+        n_points=n_points,
+        wall_s=sum(records[(s, k)]["wall_s"] for s in settings for k in seeds),
+    )
     if out is not None:
         write_report(report, Path(out))
     return report

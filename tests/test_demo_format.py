@@ -107,3 +107,13 @@ def test_failed_write_leaves_nothing(tmp_path):
 def test_empty_folder_is_an_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="no demonstration files"):
         list_demos(tmp_path)
+
+
+def test_a_truncated_demo_file_is_named_in_the_error(tmp_path):
+    rng = np.random.default_rng(0)
+    path = write_demo(tmp_path / "episode_000001.npz",
+                      Demo(rng.random((50, 3)), rng.random((50, 3)), np.eye(4)))
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])  # an interrupted copy
+    with pytest.raises(DemoFormatError, match="episode_000001.npz: not a readable .npz"):
+        read_demo(path)

@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from riemann.files import atomic_write
 from riemann.geometry import rigid_transform_error
 
 REQUIRED_KEYS = ("xyz", "rgb", "pose", "meta")
@@ -96,16 +97,8 @@ def write_demo(path: str | os.PathLike, demo: Demo) -> Path:
     }
     if demo.direction is not None:
         arrays["direction"] = demo.direction
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; demos are shared data
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path, binary=True) as f:
+        np.savez_compressed(f, **arrays)
     return path
 
 
@@ -115,7 +108,7 @@ def read_demo(path: str | os.PathLike, min_points: int = 1) -> Demo:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:  # truncated: BadZipFile
         raise DemoFormatError(f"{path}: not a readable .npz file ({e})") from e
     for key in REQUIRED_KEYS:
         if key not in data:

@@ -1,0 +1,97 @@
+"""Trained policies in physics: checkpoint and seed checks, the evaluation report, resuming."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from riemann import evaluate
+from riemann.module import RiEMannModule, _plain
+from riemann.rollout import CheckpointError, evaluate_in_physics, load_stage_networks
+from riemann.sim import TEST_SEED_START
+
+TINY = {
+    "saliency": {"layers": 1, "max_degree": 1, "channels": 4},
+    "translation": {"layers": 1, "max_degree": 1, "channels": 4},
+    "orientation": {"layers": 1, "max_degree": 1, "channels": 4},
+    "r1": 0.15,
+    "preprocess": {"max_points": 512},
+}
+
+
+def write_checkpoint(path, demos=None, **overrides):
+    """An untrained policy saved the way a training checkpoint is."""
+    module = RiEMannModule(model_overrides={**TINY, **overrides})
+    ckpt = {"state_dict": module.state_dict(),
+            "policy_config": _plain(module.policy.config.to_dict())}
+    if demos is not None:
+        ckpt["demos"] = demos
+    torch.save(ckpt, path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def pick_checkpoint(tmp_path_factory):
+    demos = {"task": "mug_on_rack", "stage": "pick", "setting": "T", "seeds": list(range(10))}
+    return write_checkpoint(tmp_path_factory.mktemp("ckpt") / "pick.ckpt", demos)
+
+
+def test_bad_checkpoints_are_refused_with_the_file_named(tmp_path, pick_checkpoint):
+    junk = tmp_path / "junk.ckpt"
+    junk.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(CheckpointError, match="junk.ckpt: not a RiEMann training checkpoint"):
+        load_stage_networks("mug_on_rack", {"pick": junk})
+    with pytest.raises(CheckpointError, match="missing.ckpt: no such checkpoint file"):
+        load_stage_networks("mug_on_rack", {"pick": tmp_path / "missing.ckpt"})
+    with pytest.raises(CheckpointError, match="mug_on_rack has no stage 'grasp'"):
+        load_stage_networks("mug_on_rack", {"grasp": pick_checkpoint})
+    with pytest.raises(CheckpointError, match="trained on mug_on_rack/pick demonstrations"):
+        load_stage_networks("mug_on_rack", {"place": pick_checkpoint})
+    turn = write_checkpoint(tmp_path / "turn.ckpt")  # predicts no direction
+    with pytest.raises(CheckpointError, match="turn.ckpt: stage 'turn' of turn_faucet needs"):
+        load_stage_networks("turn_faucet", {"turn": turn})
+
+
+def test_test_seeds_must_be_scenes_the_policy_never_saw(tmp_path, pick_checkpoint):
+    with pytest.raises(ValueError, match="test seeds must be at least 100000"):
+        evaluate_in_physics("mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, seed=5,
+                            out=tmp_path / "eval")
+    seen = write_checkpoint(tmp_path / "seen.ckpt", {"task": "mug_on_rack", "stage": "pick",
+                                                     "seeds": [TEST_SEED_START + 1]})
+    with pytest.raises(ValueError, match="trained on the scenes of seeds \\[100001\\]"):
+        evaluate_in_physics("mug_on_rack", {"pick": seen}, ["T"], 2, out=tmp_path / "eval")
+    assert not (tmp_path / "eval").exists()  # nothing written on bad input
+
+
+def test_cli_answers_bad_input_with_a_message_and_status_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        evaluate.main(["--task", "mug_on_rack", "--checkpoints", f"pick={tmp_path / 'x.ckpt'}",
+                       "--out", str(tmp_path / "eval")])
+    assert stop.value.code == 2 and "x.ckpt: no such checkpoint file" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="STAGE=CKPT"):
+        evaluate.parse_checkpoints(["pick.ckpt"])
+
+
+def test_evaluation_writes_its_report_and_resumes(tmp_path, pick_checkpoint):
+    out = tmp_path / "eval"
+    report = evaluate_in_physics("mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, out=out,
+                                 figures=tmp_path / "fig")
+    t = report["settings"]["T"]
+    assert t["episodes"] == 2 and 0 <= t["successes"] <= 2
+    assert t["stages"]["pick"]["acted_by"] == "network" and t["stages"]["pick"]["reached"] == 2
+    assert t["stages"]["place"]["acted_by"] == "expert"
+    assert t["predict_s"]["n"] == 2 and t["wilson95"][0] <= t["success_rate"] <= t["wilson95"][1]
+    assert sum(t["failures"].values()) == 2 - t["successes"]
+    assert (tmp_path / "fig" / "mug_on_rack_T.png").stat().st_size > 10_000
+    for name in ("evaluation.json", "evaluation.csv", "evaluation.md"):
+        assert (out / name).exists()
+    assert "| T | " in (out / "evaluation.md").read_text()
+    lines = (out / "episodes.jsonl").read_text().splitlines()
+    assert [json.loads(x)["seed"] for x in lines] == [TEST_SEED_START, TEST_SEED_START + 1]
+
+    again = evaluate_in_physics("mug_on_rack", {"pick": pick_checkpoint}, ["T"], 3, out=out)
+    lines = (out / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 3  # the two finished episodes were not run again
+    assert again["settings"]["T"]["episodes"] == 3
