@@ -1,5 +1,6 @@
-# The embedded default of `python -m riemann.fit`: the CPU preset on synthetic mug-rim
-# demonstrations (generated on first use), a few minutes on a 2-core CPU.
+# The trainer of `python -m riemann.fit`. Its default model and data (the embedded default:
+# the mug_on_rack pick stage from 10 simulated demonstrations) are conf/recipe/sim_pick.yaml,
+# the second default config file; `--config RECIPE` overrides them (conf/recipe/).
 seed_everything: 0
 trainer:
   max_epochs: 40
@@ -22,28 +23,5 @@ trainer:
         monitor: val/geodesic
         mode: min
         filename: "best-{epoch:03d}"
-model:
-  model_config: conf/model/cpu.yaml
-  # The authors' 1e-3 / 5e-4 learn too slowly for a few-minute run of 10 demos.
-  lr_saliency: 5.0e-3
-  lr_translation: 5.0e-3
-  lr_orientation: 5.0e-3
-  lr_step_epochs: 30
-  axis_weight: 0.1
-  position_warmup_epochs: 1
-  roi_reference: ground_truth
-  # psi1 learns from ROIs off the target by as much as phi's error (1.5 cm per axis), with
-  # a dense heat map that rewards the target and not the ROI's centre; psi2 gets a term on
-  # every pooled point. Each moved the synthetic test (results/learning/README.md).
-  roi_jitter: 0.015
-  translation_heatmap_weight: 0.01
-  axis_field_weight: 1.0
-data:
-  root: data
-  task: synthetic_mug
-  stage: grasp_rim
-  setting: T
-  synthetic_episodes: 12
-  val_fraction: 0.2
-  batch_size: 1
-  augment: true
+    # At the end: held-out T and NP demos of a simulated task scored, the physics command.
+    - class_path: riemann.callbacks.HeldOutSummary

@@ -1,7 +1,8 @@
 """``python -m riemann.fit``: train a policy with LightningCLI.
 
-With no arguments it runs the embedded default ``conf/fit.yaml``. Any option can be
-overridden (``--trainer.max_epochs 5``) or a config added (``--config my.yaml``);
+With no arguments it runs the embedded default: the trainer of ``conf/fit.yaml`` and the
+recipe ``conf/recipe/sim_pick.yaml`` (the mug_on_rack pick stage from 10 simulated
+demonstrations, generated and cached on first use). Any option can be overridden (``--trainer.max_epochs 5``) or a config added (``--config my.yaml``);
 ``--print_config`` shows the resolved configuration, and ``--ckpt_path last`` resumes.
 Every output goes under ``--trainer.default_root_dir``: checkpoint callbacks without a
 ``dirpath`` write to ``<root>/checkpoints``, and ``logger: true`` means a CSV log and an
@@ -21,6 +22,10 @@ from riemann.callbacks import RecordDemos
 from riemann.config import CONF_DIR, PolicyConfig
 from riemann.data.datamodule import RiEMannDataModule
 from riemann.module import RiEMannModule
+
+
+# The trainer, then the embedded default's recipe; a --config given by the user goes on top.
+DEFAULT_CONFIGS = (CONF_DIR / "fit.yaml", CONF_DIR / "recipe" / "sim_pick.yaml")
 
 
 def preprocess_of(model_config: str, model_overrides: dict | None) -> dict:
@@ -74,7 +79,7 @@ def main(args: list[str] | None = None) -> RiEMannCLI:
         RiEMannModule,
         RiEMannDataModule,
         args=args,
-        parser_kwargs={"fit": {"default_config_files": [str(CONF_DIR / "fit.yaml")]}},
+        parser_kwargs={"fit": {"default_config_files": [str(p) for p in DEFAULT_CONFIGS]}},
         save_config_kwargs={"overwrite": True},
         trainer_defaults={"callbacks": [RecordDemos()]},
     )

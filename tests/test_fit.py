@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from riemann import RiEMannPolicy, evaluate
+from riemann.config import CONF_DIR
 from riemann.data.demo import read_demo
 from riemann.fit import main
 from riemann.geometry import geodesic_distance
@@ -23,6 +24,7 @@ TINY = {
 
 def fit_args(root, out, epochs, *extra):
     return [
+        f"--config={CONF_DIR / 'recipe' / 'synthetic.yaml'}",
         f"--trainer.max_epochs={epochs}",
         "--trainer.enable_progress_bar=false",
         f"--trainer.default_root_dir={out}",

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 
+from riemann.config import CONF_DIR
 from riemann.data.demo import demo_dir
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
 from riemann.evaluate import evaluate_demos, figure_of
@@ -49,6 +50,7 @@ def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path, backbone):
     start = time.perf_counter()
     main(
         [
+            f"--config={CONF_DIR / 'recipe' / 'synthetic.yaml'}",
             f"--trainer.max_epochs={EPOCHS}",
             "--trainer.enable_progress_bar=false",
             f"--trainer.default_root_dir={out}",
@@ -62,7 +64,7 @@ def test_cpu_preset_learns_and_generalises_to_3d_rotations(tmp_path, backbone):
             "--data.synthetic_episodes=0",
             "--data.batch_size=1",
             f'--model.model_overrides={{"backbone": "{backbone}"}}',
-            # The recipe is conf/fit.yaml's (the default config), its decay at half the epochs.
+            # The recipe is conf/recipe/synthetic.yaml's, its decay at half the epochs.
             f"--model.lr_step_epochs={EPOCHS // 2}",
             *EXTRA_ARGS,
         ]
