@@ -168,8 +168,12 @@ def _load_reports(results: Path) -> dict[str, dict]:
 
 def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list, list]]:
     """Tables 1-3 as (header, rows), ours beside the paper's."""
-    t1 = ["task", *(f"{s} ours [95 %] | paper" for s in SETTINGS)]
-    t2 = ["task", "stage", *(f"{s} mean (median) | paper" for s in SETTINGS)]
+    t1 = ["task", *(f"{s} {who}" for s in SETTINGS for who in ("ours [95 %]", "paper"))]
+    t2 = [
+        "task",
+        "stage",
+        *(f"{s} {who}" for s in SETTINGS for who in ("ours mean (median)", "paper")),
+    ]
     t3 = [
         "task",
         "stage",
@@ -191,7 +195,7 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
                 if r is None
                 else (f"{r['success_rate']:.2f} [{r['wilson95'][0]:.2f}, {r['wilson95'][1]:.2f}]")
             )
-            cells.append(f"{ours} | {paper.SUCCESS[task][s]:.2f}")
+            cells += [ours, f"{paper.SUCCESS[task][s]:.2f}"]
         rows1.append([task, *cells])
         for stage in STAGES[task]:
             cells = []
@@ -203,7 +207,7 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
                     if g is None or g["acted_by"] != "network" or not g["geodesic"]["n"]
                     else f"{g['geodesic']['mean']:.3f} ({g['geodesic']['median']:.3f})"
                 )
-                cells.append(f"{ours} | {paper.GEODESIC[task][s]:.3f}")
+                cells += [ours, f"{paper.GEODESIC[task][s]:.3f}"]
             rows2.append([task, stage, *cells])
             record = shipped_checkpoint(task, stage, results).with_suffix(".json")
             train = json.loads(record.read_text()) if record.exists() else {}

@@ -1,0 +1,7 @@
+# python -m riemann.reproduce --task mug_on_rack: demos, one policy per stage, physics evaluation.
+task: mug_on_rack
+demos: {setting: T, episodes: 10}  # demonstration seeds 0-9, every stage of each episode
+stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
+  pick: conf/recipe/sim_pick.yaml
+  place: conf/recipe/sim_place.yaml
+evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 20, seed: 100000}

@@ -1,0 +1,7 @@
+# python -m riemann.reproduce --task plane_on_shelf: demos, one policy per stage, physics evaluation.
+task: plane_on_shelf
+demos: {setting: T, episodes: 10}  # demonstration seeds 0-9, every stage of each episode
+stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
+  pick: conf/recipe/sim_pick.yaml
+  place: conf/recipe/sim_place.yaml
+evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 20, seed: 100000}

@@ -1,0 +1,7 @@
+# python -m riemann.reproduce --task turn_faucet: demos, one policy per stage, physics evaluation.
+task: turn_faucet
+demos: {setting: T, episodes: 10}  # demonstration seeds 0-9, every stage of each episode
+stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
+  grasp: conf/recipe/sim_pick.yaml
+  turn: conf/recipe/sim_turn.yaml  # predicts the direction, re-predicted every control step
+evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 20, seed: 100000}
