@@ -2,12 +2,13 @@
 
 With no arguments it runs the embedded default: the trainer of ``conf/fit.yaml`` and the
 recipe ``conf/recipe/sim_pick.yaml`` (the mug_on_rack pick stage from 10 simulated
-demonstrations, generated and cached on first use). Any option can be overridden (``--trainer.max_epochs 5``) or a config added (``--config my.yaml``);
+demonstrations, generated and cached on first use). Any option can be overridden
+(``--trainer.max_epochs 5``) or a recipe added on top (``--config my.yaml``);
 ``--print_config`` shows the resolved configuration, and ``--ckpt_path last`` resumes.
 Every output goes under ``--trainer.default_root_dir``: checkpoint callbacks without a
 ``dirpath`` write to ``<root>/checkpoints``, and ``logger: true`` means a CSV log and an
-offline wandb run under ``<root>``. Every checkpoint records the demonstrations it was trained on
-(:class:`riemann.callbacks.RecordDemos`).
+offline wandb run under ``<root>``. Every checkpoint records the demonstrations it was
+trained on (:class:`riemann.callbacks.RecordDemos`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ from riemann.callbacks import RecordDemos
 from riemann.config import CONF_DIR, PolicyConfig
 from riemann.data.datamodule import RiEMannDataModule
 from riemann.module import RiEMannModule
-
 
 # The trainer, then the embedded default's recipe; a --config given by the user goes on top.
 DEFAULT_CONFIGS = (CONF_DIR / "fit.yaml", CONF_DIR / "recipe" / "sim_pick.yaml")

@@ -75,7 +75,13 @@ def shipped_checkpoint(task: str, stage: str, results: Path = RESULTS) -> Path:
 
 
 def train_stage(
-    preset: TaskPreset, stage: str, data: Path, work: Path, results: Path, retrain: bool = False
+    preset: TaskPreset,
+    stage: str,
+    data: Path,
+    work: Path,
+    results: Path,
+    retrain: bool = False,
+    fit_args: tuple[str, ...] = (),
 ) -> dict:
     """Train ``stage`` (unless shipped already) and ship its best checkpoint; returns the
     training record (seconds, peak memory, where it came from)."""
@@ -101,6 +107,7 @@ def train_stage(
         f"--data.simulated_episodes={preset.demo_episodes}",
         "--data.synthetic_episodes=0",
         f"--trainer.default_root_dir={root}",
+        *fit_args,
     ]
     resumed = last.exists()
     if resumed:
@@ -127,6 +134,7 @@ def train_stage(
         "train_s": seconds,
         "peak_rss_gb": usage.ru_maxrss * 1024 / 1e9,  # Linux reports KiB
         "resumed": resumed,
+        "fit_args": list(fit_args),
     }
     write_json(record_path, record)
     return record
@@ -139,11 +147,14 @@ def reproduce_task(
     results: Path,
     retrain: bool = False,
     episodes: int | None = None,
+    fit_args: tuple[str, ...] = (),
 ) -> dict:
     """Demos, training of every stage, evaluation in physics: one task's rows."""
     from riemann.rollout import evaluate_in_physics
 
-    training = {s: train_stage(preset, s, data, work, results, retrain) for s in preset.recipes}
+    training = {
+        s: train_stage(preset, s, data, work, results, retrain, fit_args) for s in preset.recipes
+    }
     report = evaluate_in_physics(
         preset.task,
         {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes},
@@ -183,7 +194,7 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
         "training peak RSS GB (ours)",
         "paper training GB",
         "train min (ours)",
-        "evaluate min (ours, all settings)",
+        "task's evaluation min (ours)",
     ]
     rows1, rows2, rows3 = [], [], []
     for task, rep in reports.items():
@@ -212,7 +223,9 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
             record = shipped_checkpoint(task, stage, results).with_suffix(".json")
             train = json.loads(record.read_text()) if record.exists() else {}
             predict = [
-                r["predict_s"]["median"] for r in rep["settings"].values() if r["predict_s"]["n"]
+                r["stages"][stage]["predict_s"]["median"]
+                for r in rep["settings"].values()
+                if r["stages"][stage]["predict_s"]["n"]
             ]
             rows3.append(
                 [
@@ -274,12 +287,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--episodes", type=int, help="test episodes per setting (preset: 20)")
     ap.add_argument("--retrain", action="store_true", help="train even if a checkpoint is shipped")
+    ap.add_argument(
+        "--fit-arg",
+        action="append",
+        default=[],
+        metavar="ARG",
+        help="an extra riemann.fit argument for every stage, e.g. --fit-arg=--trainer.max_epochs=5",
+    )
     args = ap.parse_args(argv)
     tasks = TASKS if args.task == "all" else (args.task,)
     for task in tasks:
         t0 = time.perf_counter()
+        preset = TaskPreset.load(task)
         reproduce_task(
-            TaskPreset.load(task), args.data, args.work, args.results, args.retrain, args.episodes
+            preset,
+            args.data,
+            args.work,
+            args.results,
+            args.retrain,
+            args.episodes,
+            tuple(args.fit_arg),
         )
         print(f"{task}: {(time.perf_counter() - t0) / 60:.1f} min in this run")
     for path in write_tables(args.results):

@@ -92,17 +92,18 @@ class NetworkPolicy:
     """Trained networks in the stages they were given for, ``fallback`` in the others.
 
     A network that predicts a direction acts in closed loop: its direction is re-predicted
-    from every fresh observation. ``predict_s`` collects the time of every prediction.
+    from every fresh observation. ``predict_s`` collects the time of every prediction, per
+    stage.
     """
 
     def __init__(self, networks: dict[str, RiEMannPolicy], fallback: Policy | None = None):
         self.networks, self.fallback = networks, fallback
-        self.predict_s: list[float] = []
+        self.predict_s: dict[str, list[float]] = {stage: [] for stage in networks}
 
     def _predict(self, stage: str, xyz: np.ndarray, rgb: np.ndarray) -> dict:
         t0 = time.perf_counter()
         out = self.networks[stage].predict(xyz, rgb)
-        self.predict_s.append(time.perf_counter() - t0)
+        self.predict_s[stage].append(time.perf_counter() - t0)
         return out
 
     def act(self, stage: str, observation: Observation) -> Action:
@@ -267,6 +268,7 @@ def aggregate(
                 "geodesic": summary([r["geodesic"] for r in rows]),
                 "translation_error": summary([r["translation_error"] for r in rows]),
                 "rotation_error_deg": summary([r["rotation_error_deg"] for r in rows]),
+                "predict_s": summary([t for e in eps for t in e["predict_s"].get(stage, ())]),
             }
             dirs = [r["direction_error_deg"] for r in rows if r.get("direction_error_deg")]
             if dirs:
@@ -278,7 +280,7 @@ def aggregate(
             "wilson95": [lo, hi],
             "stages": stages,
             "failures": count_failures([e["reason"] for e in eps if not e["success"]]),
-            "predict_s": summary([t for e in eps for t in e["predict_s"]]),
+            "predict_s": summary([t for e in eps for ts in e["predict_s"].values() for t in ts]),
             "seeds": [e["seed"] for e in eps],
         }
     return report

@@ -21,14 +21,34 @@ def test_every_task_has_a_preset_with_a_recipe_per_stage(task):
 
 
 def episode(setting, seed, success, pick_error, predict_s=0.05):
-    stages = [{"stage": "pick", "success": success, "geodesic": pick_error,
-               "translation_error": pick_error / 2, "rotation_error_deg": 1.0}]
+    stages = [
+        {
+            "stage": "pick",
+            "success": success,
+            "geodesic": pick_error,
+            "translation_error": pick_error / 2,
+            "rotation_error_deg": 1.0,
+        }
+    ]
     if success:
-        stages.append({"stage": "place", "success": True, "geodesic": 0.0,
-                       "translation_error": 0.0, "rotation_error_deg": 0.0})
-    return {"setting": setting, "seed": seed, "success": success, "stages": stages,
-            "reason": "" if success else "pick: missed grasp: the object rose 0.1 cm",
-            "predict_s": [predict_s], "wall_s": 3.0}
+        stages.append(
+            {
+                "stage": "place",
+                "success": True,
+                "geodesic": 0.0,
+                "translation_error": 0.0,
+                "rotation_error_deg": 0.0,
+            }
+        )
+    return {
+        "setting": setting,
+        "seed": seed,
+        "success": success,
+        "stages": stages,
+        "reason": "" if success else "pick: missed grasp: the object rose 0.1 cm",
+        "predict_s": {"pick": [predict_s]},
+        "wall_s": 3.0,
+    }
 
 
 class Net:
@@ -36,13 +56,19 @@ class Net:
 
 
 def test_tables_put_our_cells_beside_the_papers(tmp_path):
-    eps = [episode("T", 100_000, True, 0.1), episode("T", 100_001, False, 0.3),
-           episode("NP", 100_000, True, 0.2), episode("NP", 100_001, True, 0.4)]
+    eps = [
+        episode("T", 100_000, True, 0.1),
+        episode("T", 100_001, False, 0.3),
+        episode("NP", 100_000, True, 0.2),
+        episode("NP", 100_001, True, 0.4),
+    ]
     report = aggregate("mug_on_rack", {"pick": Net()}, ["T", "NP"], eps)
     report.update(episodes_per_setting=2, wall_s=12.0)
     write_json(tmp_path / "eval" / "mug_on_rack" / "evaluation.json", report)
-    write_json(shipped_checkpoint("mug_on_rack", "pick", tmp_path).with_suffix(".json"),
-               {"recipe": "conf/recipe/sim_pick.yaml", "peak_rss_gb": 1.5, "train_s": 300.0})
+    write_json(
+        shipped_checkpoint("mug_on_rack", "pick", tmp_path).with_suffix(".json"),
+        {"recipe": "conf/recipe/sim_pick.yaml", "peak_rss_gb": 1.5, "train_s": 300.0},
+    )
     t1, t2, t3 = (p.read_text() for p in write_tables(tmp_path))
     # T: 1 of 2, Wilson [0.09, 0.91]; NP: 2 of 2, [0.34, 1.00]; paper 1.00 and 0.95.
     assert "| mug_on_rack | 0.50 [0.09, 0.91] | 1.00 | - | 0.90 | 1.00 [0.34, 1.00] | 0.95 |" in t1

@@ -24,8 +24,10 @@ TINY = {
 def write_checkpoint(path, demos=None, **overrides):
     """An untrained policy saved the way a training checkpoint is."""
     module = RiEMannModule(model_overrides={**TINY, **overrides})
-    ckpt = {"state_dict": module.state_dict(),
-            "policy_config": _plain(module.policy.config.to_dict())}
+    ckpt = {
+        "state_dict": module.state_dict(),
+        "policy_config": _plain(module.policy.config.to_dict()),
+    }
     if demos is not None:
         ckpt["demos"] = demos
     torch.save(ckpt, path)
@@ -56,10 +58,13 @@ def test_bad_checkpoints_are_refused_with_the_file_named(tmp_path, pick_checkpoi
 
 def test_test_seeds_must_be_scenes_the_policy_never_saw(tmp_path, pick_checkpoint):
     with pytest.raises(ValueError, match="test seeds must be at least 100000"):
-        evaluate_in_physics("mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, seed=5,
-                            out=tmp_path / "eval")
-    seen = write_checkpoint(tmp_path / "seen.ckpt", {"task": "mug_on_rack", "stage": "pick",
-                                                     "seeds": [TEST_SEED_START + 1]})
+        evaluate_in_physics(
+            "mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, seed=5, out=tmp_path / "eval"
+        )
+    seen = write_checkpoint(
+        tmp_path / "seen.ckpt",
+        {"task": "mug_on_rack", "stage": "pick", "seeds": [TEST_SEED_START + 1]},
+    )
     with pytest.raises(ValueError, match="trained on the scenes of seeds \\[100001\\]"):
         evaluate_in_physics("mug_on_rack", {"pick": seen}, ["T"], 2, out=tmp_path / "eval")
     assert not (tmp_path / "eval").exists()  # nothing written on bad input
@@ -67,8 +72,16 @@ def test_test_seeds_must_be_scenes_the_policy_never_saw(tmp_path, pick_checkpoin
 
 def test_cli_answers_bad_input_with_a_message_and_status_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
-        evaluate.main(["--task", "mug_on_rack", "--checkpoints", f"pick={tmp_path / 'x.ckpt'}",
-                       "--out", str(tmp_path / "eval")])
+        evaluate.main(
+            [
+                "--task",
+                "mug_on_rack",
+                "--checkpoints",
+                f"pick={tmp_path / 'x.ckpt'}",
+                "--out",
+                str(tmp_path / "eval"),
+            ]
+        )
     assert stop.value.code == 2 and "x.ckpt: no such checkpoint file" in capsys.readouterr().err
     with pytest.raises(ValueError, match="STAGE=CKPT"):
         evaluate.parse_checkpoints(["pick.ckpt"])
@@ -76,13 +89,15 @@ def test_cli_answers_bad_input_with_a_message_and_status_2(tmp_path, capsys):
 
 def test_evaluation_writes_its_report_and_resumes(tmp_path, pick_checkpoint):
     out = tmp_path / "eval"
-    report = evaluate_in_physics("mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, out=out,
-                                 figures=tmp_path / "fig")
+    report = evaluate_in_physics(
+        "mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, out=out, figures=tmp_path / "fig"
+    )
     t = report["settings"]["T"]
     assert t["episodes"] == 2 and 0 <= t["successes"] <= 2
     assert t["stages"]["pick"]["acted_by"] == "network" and t["stages"]["pick"]["reached"] == 2
     assert t["stages"]["place"]["acted_by"] == "expert"
-    assert t["predict_s"]["n"] == 2 and t["wilson95"][0] <= t["success_rate"] <= t["wilson95"][1]
+    assert t["stages"]["pick"]["predict_s"]["n"] == t["predict_s"]["n"] == 2
+    assert t["wilson95"][0] <= t["success_rate"] <= t["wilson95"][1]
     assert sum(t["failures"].values()) == 2 - t["successes"]
     assert (tmp_path / "fig" / "mug_on_rack_T.png").stat().st_size > 10_000
     for name in ("evaluation.json", "evaluation.csv", "evaluation.md"):
