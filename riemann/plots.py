@@ -10,6 +10,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from riemann.geometry import geodesic_distance  # noqa: E402
 
 AXIS_COLORS = ("tab:red", "tab:green", "tab:blue")
 
@@ -19,6 +22,29 @@ def draw_frame(ax, pose: np.ndarray, length: float, style: str) -> None:
     for i, color in enumerate(AXIS_COLORS):
         end = pose[:3, 3] + length * pose[:3, i]
         ax.plot(*np.stack([pose[:3, 3], end]).T, color=color, linestyle=style, linewidth=2)
+
+
+def save(fig, path: str | Path, dpi: int = 110) -> Path:
+    """Lay out, write (the folder made if needed) and close a figure."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+def draw_close_up(ax, xyz, rgb, true: np.ndarray, pred: np.ndarray, zoom: float) -> None:
+    """The points within ``zoom`` of the true target in their colours, the true (solid)
+    and predicted (dashed) frames, axes limited to the same cube."""
+    centre = true[:3, 3]
+    near = np.all(np.abs(xyz - centre) < zoom, axis=1)
+    ax.scatter(*xyz[near].T, c=np.clip(rgb[near], 0, 1), s=4, depthshade=False)
+    draw_frame(ax, true, zoom / 3, "-")
+    draw_frame(ax, pred, zoom / 3, "--")
+    for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
+        set_lim(c - zoom, c + zoom)
+    ax.set_axis_off()
 
 
 def plot_predictions(
@@ -35,15 +61,8 @@ def plot_predictions(
     fig = plt.figure(figsize=(4 * len(scenes), 4 * rows))
     for k, (xyz, rgb, true, pred, title) in enumerate(scenes):
         ax = fig.add_subplot(rows, len(scenes), k + 1, projection="3d")
-        centre = true[:3, 3]
-        near = np.all(np.abs(xyz - centre) < zoom, axis=1)
-        ax.scatter(*xyz[near].T, c=np.clip(rgb[near], 0, 1), s=4, depthshade=False)
-        draw_frame(ax, true, zoom / 3, "-")
-        draw_frame(ax, pred, zoom / 3, "--")
-        for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
-            set_lim(c - zoom, c + zoom)
+        draw_close_up(ax, xyz, rgb, true, pred, zoom)
         ax.set_title(title, fontsize=9)
-        ax.set_axis_off()
         if errors is not None:
             bars = fig.add_subplot(rows, len(scenes), len(scenes) + k + 1)
             bars.bar(np.arange(len(errors[k])), errors[k], color="tab:gray")
@@ -52,12 +71,7 @@ def plot_predictions(
             bars.set_title(
                 f"mean {np.mean(errors[k]):.3f}, median {np.median(errors[k]):.3f}", fontsize=9
             )
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def plot_saliency(
@@ -73,8 +87,6 @@ def plot_saliency(
     by phi's saliency weights; right, the points within ``zoom`` of the expert's target in
     their own colours, with the expert's (solid) and the predicted (dashed) gripper frames.
     ``policy``: a :class:`riemann.model.RiEMannPolicy`."""
-    import torch
-
     pts, col = policy.preprocess(xyz, rgb)
     param = next(policy.parameters())
     with torch.no_grad():
@@ -91,21 +103,7 @@ def plot_saliency(
     ax.set_box_aspect(np.maximum(np.ptp(pts, axis=0), 1e-3))
     ax.set_title(f"{title}\nsaliency over {len(pts)} points", fontsize=9)
     ax = fig.add_subplot(1, 2, 2, projection="3d")
-    centre = expert_pose[:3, 3]
-    near = np.all(np.abs(pts - centre) < zoom, axis=1)
-    ax.scatter(*pts[near].T, c=np.clip(col[near], 0, 1), s=5, depthshade=False)
-    draw_frame(ax, expert_pose, zoom / 3, "-")
-    draw_frame(ax, pred, zoom / 3, "--")
-    for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
-        set_lim(c - zoom, c + zoom)
-    from riemann.geometry import geodesic_distance
-
+    draw_close_up(ax, pts, col, expert_pose, pred, zoom)
     d = float(geodesic_distance(expert_pose, pred))
     ax.set_title(f"expert (solid) and predicted (dashed) frames, D_geo {d:.3f}", fontsize=9)
-    ax.set_axis_off()
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)

@@ -157,32 +157,16 @@ class Env:
         }
 
 
-def make(
-    task: str,
-    setting: str,
-    seed: int,
-    n_points: int = 8192,
-    user_mesh: str | None = None,
-    instance: str | None = None,
-    table_share: float | None = TABLE_SHARE,
-) -> Env:
-    """Build the episode ``seed`` of ``task`` in ``setting`` (see :class:`Env`).
+def make(task: str, setting: str, seed: int, **options) -> Env:
+    """Build the episode ``seed`` of ``task`` in ``setting``: :class:`Env` with its options.
 
-    ``user_mesh``: a mesh file to use as the target object (Mug on Rack, Plane on Shelf),
-    in the canonical frame of that object (see :mod:`riemann.assets`).
-    ``instance``: force a named instance instead of the setting's draw, e.g. a paper
-    Table 6 mug (``"flat"``, ``"tall"``, ``"fat"``, ``"new"``) in setting NP.
-    ``table_share``: the share of the points given to the table (by its geometry); the
+    ``n_points`` (8192): points per observation. ``user_mesh``: a mesh file to use as the
+    target object (Mug on Rack, Plane on Shelf), in the canonical frame of that object (see
+    :mod:`riemann.assets`). ``instance``: force a named instance instead of the setting's
+    draw, e.g. a paper Table 6 mug (``"flat"``, ``"tall"``, ``"fat"``, ``"new"``) in setting
+    NP. ``table_share``: the share of the points given to the table (by its geometry); the
     robot arm gets ``ROBOT_SHARE`` and the receivers and objects the rest (see
     :func:`riemann.sim.cameras.downsample`); None samples the whole cloud by one
     farthest-point sampling.
     """
-    return Env(
-        task,
-        setting,
-        seed,
-        n_points=n_points,
-        user_mesh=user_mesh,
-        instance=instance,
-        table_share=table_share,
-    )
+    return Env(task, setting, seed, **options)
