@@ -15,7 +15,7 @@ ratio is side by side):
    work into.
 
 so2 inference (every forward without gradients: ``predict``, the forward column of the
-network table) runs through the fused kernel (:mod:`riemann.nn.fused`); forward+backward
+network table) runs through the fused kernel (:mod:`riemann.nn.so2.kernel`); forward+backward
 and training through the PyTorch path.
 
 Peak memory is the peak resident set of a fresh subprocess (default allocator) above
@@ -56,9 +56,10 @@ from riemann.data.demo import read_demo, write_demo
 from riemann.data.pointcloud import crop_to_cube, farthest_point_indices, voxel_downsample
 from riemann.data.synthetic import synthetic_demo
 from riemann.model import RiEMannPolicy, policy_loss
-from riemann.nn import BackboneConfig, build_backbone, fused, hidden_irreps, radius_graph, so2
+from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_graph, so2
 from riemann.nn.layers import RadialEmbedding
-from riemann.nn.so2 import SO2AttentionLayer, set_compiled, set_fused, set_recompute
+from riemann.nn.so2 import Execution, SO2AttentionLayer, set_execution
+from riemann.nn.so2 import kernel as fused
 from riemann.nn.tp import AttentionLayer
 from riemann.nn.wigner import EdgeFrames
 
@@ -247,7 +248,8 @@ def _layer_step(backbone: str, points: int, degree: int, channels: int = 8):
         args = (graph, sh, *embedding(graph.length))
     else:
         layer = SO2AttentionLayer(hidden, config)
-        args = (so2.build_neighbourhood(graph, embedding, degree),)
+        run = Execution()
+        args = (so2.build_neighbourhood(graph, embedding, degree, run.edges_per_run), run)
 
     def step():
         layer(h, *args).square().sum().backward()
@@ -262,7 +264,7 @@ def _training_step(backbone: str, batch: int, points: int):
     """
     torch.manual_seed(0)
     policy = RiEMannPolicy.from_yaml(PRESETS["paper"], {"backbone": backbone}).train()
-    set_recompute(policy)
+    set_execution(policy, recompute=True)
     clouds, poses = [], []
     for seed in range(batch):
         xyz, rgb, pose = scene(points, seed=seed, spacing=None)
@@ -415,7 +417,7 @@ def bench_training(report: Report, args) -> None:
     result = (f"peak RSS rise {probe['peak_mb']:.0f} MB, {probe['seconds']:.1f} s for "
               "forward+backward" if "peak_mb" in probe else f"failed: {probe['error']}")
     report.add("## Training memory", "",
-               f"Paper preset, so2 with `set_recompute`, batch {args.train_batch} of raw "
+               f"Paper preset, so2 with `recompute=True`, batch {args.train_batch} of raw "
                f"{args.scene_points}-point scenes (ROI and pooling at the target): {result}. "
                "Without recomputation the per-edge intermediates of all 12 layers are kept "
                "(about 9 kB per edge and layer at degree 4, see the network table), which "
@@ -466,18 +468,18 @@ def bench_other_costs(report: Report, args) -> None:
 
 def bench_compile(report: Report, args) -> None:
     """so2 ``predict`` with the per-edge work eager and through ``torch.compile``."""
-    report.add(f"## torch.compile of the so2 per-edge work (`so2.set_compiled`): `predict` on "
-               f"a raw {args.scene_points}-point scene (ms, runs interleaved)", "")
+    report.add("## torch.compile of the so2 per-edge work (`set_execution(p, compiled=True)`): "
+               f"`predict` on a raw {args.scene_points}-point scene (ms, runs interleaved)", "")
     xyz, rgb, _ = scene(args.scene_points, spacing=None)
     rows = []
     for preset in args.presets:
         torch.manual_seed(0)
         policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
-        set_fused(policy, False)  # compile acts on the PyTorch path
+        set_execution(policy, fused=False)  # compile acts on the PyTorch path
         eager = policy.predict(xyz, rgb)["pose"]
         start = time.perf_counter()
         try:
-            set_compiled(policy, True)
+            set_execution(policy, compiled=True)
             compiled = policy.predict(xyz, rgb)["pose"]
         except Exception as e:  # noqa: BLE001 - report why, keep the other tables
             report.add(f"torch.compile failed: {type(e).__name__}: {str(e).splitlines()[0]}", "")
@@ -486,7 +488,7 @@ def bench_compile(report: Report, args) -> None:
         gap = float(np.abs(eager - compiled).max())
 
         def run(enabled: bool, p=policy) -> None:
-            set_compiled(p, enabled)
+            set_execution(p, compiled=enabled)
             p.predict(xyz, rgb)
 
         t = _interleaved({"eager": lambda r=run: r(False), "compiled": lambda r=run: r(True)},
@@ -499,7 +501,7 @@ def bench_compile(report: Report, args) -> None:
 
 def bench_fused(report: Report, args) -> None:
     """so2 ``predict`` through the fused C++ kernel against the PyTorch path, by threads."""
-    report.add(f"## Fused so2 inference kernel (`riemann.nn.fused`) against the PyTorch path: "
+    report.add(f"## Fused so2 inference kernel (`riemann.nn.so2.kernel`) against the PyTorch path: "
                f"`predict` on a raw {args.scene_points}-point scene (ms, runs interleaved)", "")
     if fused.kernel() is None:
         report.add("The kernel could not be built here (see the warning).", "")
@@ -511,7 +513,7 @@ def bench_fused(report: Report, args) -> None:
         policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
 
         def run(enabled: bool, p=policy) -> np.ndarray:
-            set_fused(p, enabled)
+            set_execution(p, fused=enabled)
             return p.predict(xyz, rgb)["pose"]
 
         gap = float(np.abs(run(False) - run(True)).max())
@@ -527,30 +529,27 @@ def bench_fused(report: Report, args) -> None:
 
 
 def bench_chunks(report: Report, args) -> None:
-    """The so2 saliency network's forward by edges per run (``so2.EDGES_PER_CHUNK``) on
+    """The so2 saliency network's forward by edges per run (``Execution.edges_per_run``) on
     the PyTorch path."""
     preset = "paper" if "paper" in args.presets else args.presets[0]
     policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
-    set_fused(policy, False)
+    set_execution(policy, fused=False)
     xyz, rgb, _ = scene(args.scene_points, spacing=None)
     cloud = [torch.as_tensor(a, dtype=torch.float32) for a in policy.preprocess(xyz, rgb)]
     points = as_point_batch([cloud[0]], [cloud[1]])
     edges = policy.saliency.build_graph(points.xyz, points.batch).src.numel()
     report.add(f"## so2 saliency network ({preset} preset, {edges} edges), forward on the "
                "PyTorch path, by edges per run of the per-edge work (ms, runs interleaved)", "")
-    default = so2.EDGES_PER_CHUNK
+    default = Execution().edges_per_run
 
     def forward(size: int) -> None:
-        so2.EDGES_PER_CHUNK = size
+        set_execution(policy, edges_per_run=size)
         with torch.no_grad():
             policy.saliency(points.xyz, points.features(torch.float32), points.batch)
 
     sizes = {f"{n}{' (default)' if n == default else ''}": n for n in (512, 1024, 2048, 4096)}
     sizes["one run"] = edges
-    try:
-        t = _interleaved({k: lambda n=n: forward(n) for k, n in sizes.items()}, args.repeats)
-    finally:
-        so2.EDGES_PER_CHUNK = default
+    t = _interleaved({k: lambda n=n: forward(n) for k, n in sizes.items()}, args.repeats)
     report.table(list(sizes), [[t[k].text() for k in sizes]])
 
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # System libraries: open3d needs libusb/libGL/libgomp; SAPIEN renders on a CPU
 # through Mesa's lavapipe, which needs Mesa >= 23 (bookworm-backports on Debian 12);
-# torch.compile (so2.set_compiled) builds C++ at run time with g++ and Python's headers.
+# torch.compile (set_execution(..., compiled=True)) builds C++ at run time with g++ and Python's headers.
 set -euo pipefail
 command -v apt-get >/dev/null || { echo "no apt-get: install libusb-1.0, libGL, libgomp, a Vulkan driver (and g++ for torch.compile) by hand" >&2; exit 0; }
 sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"

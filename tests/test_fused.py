@@ -9,8 +9,10 @@ import pytest
 import torch
 from e3nn import o3
 
-from riemann.nn import BackboneConfig, build_backbone, fused, so2
+from riemann.nn import BackboneConfig, build_backbone, so2
 from riemann.nn.graph import radius_graph
+from riemann.nn.so2 import kernel as fused
+from riemann.nn.so2 import set_execution
 
 pytestmark = pytest.mark.skipif(fused.kernel() is None, reason="no C++ toolchain to build it")
 
@@ -29,9 +31,9 @@ def _sparse_cloud(seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
 
 def _both_paths(net: torch.nn.Module, pos: torch.Tensor, feats: torch.Tensor):
     with torch.no_grad():
-        so2.set_fused(net, False)
+        set_execution(net, fused=False)
         reference = net(pos, feats)
-        so2.set_fused(net, True)
+        set_execution(net, fused=True)
         return reference, net(pos, feats)
 
 

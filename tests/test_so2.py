@@ -9,7 +9,8 @@ from e3nn import o3
 from riemann.model import RiEMannPolicy
 from riemann.nn import BackboneConfig, build_backbone, so2
 from riemann.nn.graph import radius_graph
-from riemann.nn.so2 import SO2AttentionLayer, coefficient_index, set_recompute
+from riemann.nn.so2 import SO2AttentionLayer, coefficient_index, set_execution
+from riemann.nn.so2 import layer as so2_layer
 from riemann.nn.wigner import EdgeFrames, j_matrix, multiple_angles, order_major_layout
 
 
@@ -122,10 +123,10 @@ def test_rotations_written_out_for_torch_compile_match_the_eager_ones():
 
 def _compiled_outputs(net, pos, feats, monkeypatch, backend):
     """The backbone's outputs with its per-edge work eager, then through torch.compile."""
-    monkeypatch.setattr(so2, "compiled_edge_attention",
+    monkeypatch.setattr(so2_layer, "compiled_edge_attention",
                         lambda: torch.compile(so2.edge_attention, backend=backend))
     eager = net(pos, feats)
-    so2.set_compiled(net)
+    set_execution(net, compiled=True)
     return eager, net(pos, feats)
 
 
@@ -173,7 +174,7 @@ def _rigid_motions(count: int, seed: int = 0):
 @pytest.mark.parametrize("inference", [False, True], ids=["pytorch", "fused"])
 @pytest.mark.parametrize(("lmax", "heads"), [(1, 1), (2, 2), (3, 1), (4, 2)])
 def test_so2_backbone_is_equivariant_in_float64(lmax, heads, inference):
-    """With gradients the PyTorch path runs; without, the fused kernel (riemann.nn.fused)."""
+    """With gradients the PyTorch path runs; without, the fused kernel (riemann.nn.so2.kernel)."""
     torch.manual_seed(lmax)
     config = BackboneConfig(
         layers=3, max_degree=lmax, channels=4, heads=heads, radius=0.5, max_neighbors=10
@@ -212,7 +213,7 @@ def test_recompute_gives_the_same_gradients():
     pos, feats = torch.rand(30, 3), torch.randn(30, 4)
     grads = []
     for enabled in (False, True):
-        set_recompute(net, enabled)
+        set_execution(net, recompute=enabled)
         net.zero_grad()
         net(pos, feats).square().sum().backward()
         grads.append([p.grad.clone() for p in net.parameters() if p.grad is not None])
@@ -220,22 +221,21 @@ def test_recompute_gives_the_same_gradients():
 
 
 @pytest.mark.parametrize("recompute", [False, True])
-def test_runs_of_nodes_give_the_same_outputs_and_gradients(monkeypatch, recompute):
-    config = BackboneConfig(layers=2, max_degree=2, channels=4, radius=0.4, max_neighbors=8,
-                            recompute=recompute)
+def test_runs_of_nodes_give_the_same_outputs_and_gradients(recompute):
+    config = BackboneConfig(layers=2, max_degree=2, channels=4, radius=0.4, max_neighbors=8)
     net = build_backbone("so2", "4x0e", "1x0e + 1x1e", config).double()
     torch.manual_seed(0)
     pos, feats = torch.rand(60, 3) * 1.2, torch.randn(60, 4)  # 1 to 8 neighbours
     results = []
-    for edges_per_chunk in (10**6, 13):  # one run, then runs of about 36 slots
-        monkeypatch.setattr(so2, "EDGES_PER_CHUNK", edges_per_chunk)
+    for edges_per_run in (10**6, 13):  # one run, then runs of about 36 slots
+        set_execution(net, recompute=recompute, edges_per_run=edges_per_run)
         net.zero_grad()
         out = net(pos, feats)
         out.square().sum().backward()
         results.append([out.detach()] + [p.grad.clone() for p in net.parameters()
                                          if p.grad is not None])
     graph = radius_graph(pos, config.radius, config.max_neighbors)
-    runs = so2.build_neighbourhood(graph, net.radial_embedding, config.max_degree).runs
+    runs = so2.build_neighbourhood(graph, net.radial_embedding, config.max_degree, 13).runs
     assert len(runs) > 5 and len({run.envelope.shape[1] for run in runs}) > 2
     degree = torch.bincount(graph.dst, minlength=60)
     assert degree.min() <= 2 and degree.max() == config.max_neighbors

@@ -3,9 +3,9 @@
 # the 1 cm voxel grid of 8192-point scenes follow the authors' code (which allows up to
 # 513 neighbours; 32 here keeps the graph tractable).
 backbone: tp
-saliency:    {layers: 4, max_degree: 4, channels: 8, heads: 1, radius: 0.10, max_neighbors: 32, recompute: true}
-translation: {layers: 4, max_degree: 3, channels: 8, heads: 1, radius: 0.07, max_neighbors: 32, recompute: true}
-orientation: {layers: 4, max_degree: 4, channels: 8, heads: 1, radius: 0.07, max_neighbors: 32, recompute: true}
+saliency:    {layers: 4, max_degree: 4, channels: 8, heads: 1, radius: 0.10, max_neighbors: 32}
+translation: {layers: 4, max_degree: 3, channels: 8, heads: 1, radius: 0.07, max_neighbors: 32}
+orientation: {layers: 4, max_degree: 4, channels: 8, heads: 1, radius: 0.07, max_neighbors: 32}
 r1: 0.2
 r2: 0.02
 direction: false

@@ -33,7 +33,6 @@ class BackboneConfig:
     max_neighbors: int = 16
     radial_basis: int = 8
     radial_hidden: int = 32
-    recompute: bool = False  # so2: recompute per-edge work in backward (memory for time)
 
     def __post_init__(self) -> None:
         for name in ("layers", "channels", "heads", "max_neighbors", "radial_basis"):

@@ -1,6 +1,6 @@
 """The fused C++ inference kernel of the SO(2) attention layers (``csrc/so2_attention.cpp``).
 
-The PyTorch path of :func:`riemann.nn.so2.edge_attention` runs each step (gather,
+The PyTorch path of :func:`riemann.nn.so2.layer.edge_attention` runs each step (gather,
 rotations, radial scaling, SO(2) maps, attention) as a tensor operation over a run of
 edges, so every step streams its operands through memory. The kernel does all of them for
 one node's incoming edges while they stay in cache, and splits nodes between threads.
@@ -11,7 +11,8 @@ It is built on first use with ``torch.utils.cpp_extension`` (ninja and a C++ com
 per torch and Python version).
 The build is tuned to the CPU it runs on (``-march=native``), so the cache entry is named
 after the CPU's instruction sets. Where it cannot be built, the layers keep the PyTorch path
-and a warning says why. ``RIEMANN_FUSED=0`` turns it off.
+and a warning says why; ``Execution(fused=False)`` (:mod:`riemann.nn.so2.execution`)
+keeps a backbone off it.
 """
 
 from __future__ import annotations
@@ -24,10 +25,15 @@ import warnings
 from functools import cache
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 import torch
 
 from riemann.nn.wigner import frame_constants
+
+if TYPE_CHECKING:
+    from riemann.nn.so2.layer import SO2AttentionLayer
+    from riemann.nn.so2.scheduling import EdgeBlocks
 
 SOURCE = Path(__file__).with_name("csrc") / "so2_attention.cpp"
 LANES = 16  # slots per block of edges in the kernel
@@ -60,8 +66,6 @@ def clear_stale_lock(directory: Path, max_age_s: float = 600.0) -> bool:
 @cache
 def kernel() -> ModuleType | None:
     """The compiled extension, or None (with a warning) where it cannot be built."""
-    if os.environ.get("RIEMANN_FUSED", "1") == "0":
-        return None
     from torch.utils import cpp_extension
 
     name = f"riemann_so2_attention_{_cpu_tag()}"
@@ -102,26 +106,24 @@ def _sparse_j(lmax: int, dtype: torch.dtype) -> tuple[torch.Tensor, ...]:
 
 
 def so2_attention(
-    x: torch.Tensor, q: torch.Tensor, ptr: torch.Tensor, src: torch.Tensor,
-    vec: torch.Tensor, emb: torch.Tensor, envelope: torch.Tensor,
-    radial: tuple[torch.Tensor, ...], radial_row: torch.Tensor, w0: torch.Tensor,
-    blocks: tuple[torch.Tensor, ...], partner: torch.Tensor, order: torch.Tensor, *,
-    channels: int, heads: int, gates: int, lmax: int, l_in: int, logit_scale: float,
+    x: torch.Tensor, q: torch.Tensor, edges: EdgeBlocks, layer: SO2AttentionLayer
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """One layer's attention sums for every node: ``x`` (N_src, K_in C) and ``q`` (N, K C)
-    in order-major (coefficient, channel) layout; each node's edges in blocks of LANES
-    slots, its blocks ``ptr[n]:ptr[n + 1]``, with ``src``, ``vec``, ``emb`` and
-    ``envelope`` block by block (:class:`riemann.nn.so2.EdgeBlocks`); ``partner`` and
-    ``order`` the (l, -m) row and the signed m of each order-major row; ``radial`` the radial
-    MLP's (w1, b1, w2, b2, w3, b3) and ``radial_row`` (K_in C,) its output row for each
-    input entry; ``w0`` and ``blocks`` the SO(2) maps (:class:`riemann.nn.so2.ConvMaps`).
-    Returns (N, K C) message sums and (N, G) gate sums, as
-    :func:`riemann.nn.so2.edge_attention` does."""
+    """One layer's attention sums for every node, as
+    :func:`riemann.nn.so2.layer.edge_attention` gives them: ``x`` (N_src, K_in C) and ``q``
+    (N, K C) in order-major (coefficient, channel) layout, each node's edges in blocks of
+    :data:`LANES` slots (:class:`~riemann.nn.so2.scheduling.EdgeBlocks`). The kernel reads
+    the layer's SO(2) convolution (radial MLP, its row per input entry, W0 and the blocks),
+    its (l, -m) partner row and signed order of each order-major row, and its sizes.
+    Returns (N, K C) message sums and (N, G) gate sums."""
     module = kernel()
     if module is None:
-        raise RuntimeError("the fused SO(2) kernel is not available (see riemann.nn.fused)")
-    j = _sparse_j(lmax, x.dtype)
+        raise RuntimeError("the fused SO(2) kernel is not available (see riemann.nn.so2.kernel)")
+    conv, sizes = layer.conv, layer.sizes
+    lmax = layer.hidden.lmax
+    radial = [t.contiguous() for t in conv.radial_weights()]
     return tuple(module.so2_attention(
-        x, q, ptr, src, vec, emb, envelope, list(radial), radial_row, w0, list(blocks),
-        partner, order, *j, channels, heads, gates, lmax, l_in, logit_scale,
+        x, q, edges.ptr, edges.src, edges.vec, edges.emb, edges.envelope, radial,
+        conv.radial_index, conv.w0.contiguous(), list(conv.blocks()), layer.partner,
+        layer.order, *_sparse_j(lmax, x.dtype), sizes.channels, sizes.heads, sizes.gates,
+        lmax, sizes.l_in, sizes.logit_scale,
     ))
