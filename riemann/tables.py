@@ -12,14 +12,22 @@ from typing import Any
 from riemann.files import write_text
 
 
+def markdown_row(cells: Sequence[Any]) -> str:
+    """One row of a GitHub Markdown table; cells are written with ``str``."""
+    return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def markdown_header(header: Sequence[str]) -> str:
+    """The header row and the rule beneath it."""
+    return markdown_row(header) + "\n|" + "---|" * len(header)
+
+
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    """A GitHub Markdown table; cells are written with ``str``."""
+    """A GitHub Markdown table."""
     for i, row in enumerate(rows):
         if len(row) != len(header):
             raise ValueError(f"row {i} has {len(row)} cells, the header {len(header)}")
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
+    return "\n".join([markdown_header(header), *(markdown_row(r) for r in rows)])
 
 
 def write_csv(

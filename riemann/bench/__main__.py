@@ -1,0 +1,5 @@
+"""``python -m riemann.bench``."""
+
+from riemann.bench.cli import main
+
+main()

@@ -1,0 +1,416 @@
+"""The benchmark's sections: one function per table, ``SECTIONS`` by name."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from riemann.bench.memory import probe_memory
+from riemann.bench.report import Report
+from riemann.bench.timing import Timing, interleaved, measure, ratio
+from riemann.bench.workloads import (
+    BACKBONES,
+    PRESETS,
+    layer_step,
+    network_step,
+    scene,
+)
+from riemann.data import sampling
+from riemann.data.augment import ColorAugmentation
+from riemann.data.batch import as_point_batch
+from riemann.data.datamodule import DemoDataset
+from riemann.data.demo import read_demo, write_demo
+from riemann.data.pointcloud import crop_to_cube, farthest_point_indices, voxel_downsample
+from riemann.data.synthetic import synthetic_demo
+from riemann.model import RiEMannPolicy
+from riemann.nn import radius_graph, so2
+from riemann.nn.layers import RadialEmbedding
+from riemann.nn.so2 import Execution, set_execution
+from riemann.nn.so2 import kernel as fused
+from riemann.nn.wigner import EdgeFrames
+
+
+def bench_layer(report: Report, args) -> None:
+    report.add(
+        f"## One layer, max degree {args.layer_degree}, 8 channels, forward+backward "
+        f"({args.layer_points} points, 32 neighbours; ms, runs interleaved)",
+        "",
+    )
+    steps, edges = {}, 0
+    for b in BACKBONES:
+        steps[b], _, edges = layer_step(b, args.layer_points, args.layer_degree)
+    t = interleaved(steps, args.layer_repeats)
+    report.table(
+        ["edges", "tp", "so2", "tp/so2"],
+        [[str(edges), t["tp"].text(), t["so2"].text(), ratio(t["tp"], t["so2"])]],
+    )
+
+
+def bench_networks(report: Report, args) -> None:
+    report.add(
+        f"## One network ({args.layers} layers, 8 channels, radius 0.07 m, 32 "
+        "neighbours): median ms, peak MB",
+        "",
+    )
+    report.header(
+        [
+            "L",
+            "points",
+            "edges",
+            "tp fwd",
+            "tp fwd+bwd",
+            "tp MB",
+            "so2 fwd",
+            "so2 fwd+bwd",
+            "so2 MB",
+            "fwd tp/so2",
+            "fwd+bwd tp/so2",
+        ]
+    )
+    for degree in args.degrees:
+        too_slow = {b: b not in args.backbones for b in BACKBONES}
+        for points in args.points:
+            cells, results = [], {}
+            for b in BACKBONES:
+                fwd = fb = Timing(skipped=True)
+                mem = "-"
+                edges = "-"
+                if not too_slow[b]:
+                    step, edges = network_step(b, degree, points, args.layers, forward_only=True)
+                    fwd = measure(step, args.repeats, args.budget)
+                    too_slow[b] = fwd.median > args.budget / 3
+                    if not too_slow[b]:
+                        step, _ = network_step(b, degree, points, args.layers)
+                        fb = measure(step, args.repeats, args.budget)
+                        if args.memory:
+                            probe = probe_memory(
+                                {
+                                    "kind": "network",
+                                    "backbone": b,
+                                    "degree": degree,
+                                    "points": points,
+                                    "layers": args.layers,
+                                    "threads": args.threads,
+                                }
+                            )
+                            mem = f"{probe['peak_mb']:.0f}" if "peak_mb" in probe else "error"
+                results[b] = (fwd, fb)
+                cells += [fwd.text(), fb.text(), mem]
+            report.row(
+                [
+                    str(degree),
+                    str(points),
+                    str(edges),
+                    *cells,
+                    ratio(results["tp"][0], results["so2"][0]),
+                    ratio(results["tp"][1], results["so2"][1]),
+                ]
+            )
+    report.add("")
+
+
+def _policy_graph_sizes(policy: RiEMannPolicy, xyz: np.ndarray, rgb: np.ndarray) -> str:
+    """Nodes/edges seen by phi and by the psi networks on one pre-processed scene."""
+    x, c = policy.preprocess(xyz, rgb)
+    pts = torch.as_tensor(x, dtype=torch.float32)
+    with torch.no_grad():
+        out = policy([pts], [torch.as_tensor(c, dtype=torch.float32)])
+    cfg = policy.config
+    phi = radius_graph(pts, cfg.saliency.radius, cfg.saliency.max_neighbors)
+    psi = radius_graph(out.roi.xyz, cfg.orientation.radius, cfg.orientation.max_neighbors)
+    return f"{len(x)} / {phi.src.numel()} (phi), {out.roi.xyz.shape[0]} / {psi.src.numel()} (psi)"
+
+
+def bench_policy(report: Report, args) -> None:
+    report.add(
+        f"## Whole policy on a raw {args.scene_points}-point scene (ms): `predict` "
+        "(pre-processing included), and the networks alone on the pre-processed cloud",
+        "",
+    )
+    xyz, rgb, _ = scene(args.scene_points, spacing=None)
+    rows = []
+    for preset in args.presets:
+        path = PRESETS[preset]
+        for b in BACKBONES:
+            torch.manual_seed(0)
+            policy = RiEMannPolicy.from_yaml(path, {"backbone": b}).eval()
+            sizes = _policy_graph_sizes(policy, xyz, rgb)
+            # The tp paper preset takes minutes per call here: one run.
+            budget = args.budget if not (b == "tp" and preset == "paper") else 0.0
+            predict = measure(lambda p=policy: p.predict(xyz, rgb), args.repeats, budget)
+            cloud = [torch.as_tensor(a, dtype=torch.float32) for a in policy.preprocess(xyz, rgb)]
+            with torch.no_grad():
+                nets = measure(lambda p=policy, c=cloud: p([c[0]], [c[1]]), args.repeats, budget)
+            rows.append([preset, b, sizes, predict.text(), nets.text()])
+    report.table(["preset", "backbone", "nodes / edges", "predict", "networks only"], rows)
+
+
+def bench_training(report: Report, args) -> None:
+    """Peak memory of one paper-preset training step (so2, per-edge recomputation on)."""
+    probe = probe_memory(
+        {
+            "kind": "training",
+            "backbone": "so2",
+            "batch": args.train_batch,
+            "points": args.scene_points,
+            "threads": args.threads,
+        }
+    )
+    result = (
+        f"peak RSS rise {probe['peak_mb']:.0f} MB, {probe['seconds']:.1f} s for forward+backward"
+        if "peak_mb" in probe
+        else f"failed: {probe['error']}"
+    )
+    report.add(
+        "## Training memory",
+        "",
+        f"Paper preset, so2 with `recompute=True`, batch {args.train_batch} of raw "
+        f"{args.scene_points}-point scenes (ROI and pooling at the target): {result}. "
+        "Without recomputation the per-edge intermediates of all 12 layers are kept "
+        "(about 9 kB per edge and layer at degree 4, see the network table), which "
+        "does not fit this machine at batch 4. The tp backbone is not run: its "
+        "forward alone takes minutes per scene here.",
+        "",
+    )
+
+
+def bench_other_costs(report: Report, args) -> None:
+    report.add("## Where else time goes (ms)", "")
+    raw_xyz, raw_rgb, _ = scene(args.scene_points, spacing=None)
+    rows = []
+
+    def row(name: str, fn: Callable[[], object]) -> None:
+        rows.append([name, measure(fn, args.repeats, args.budget).text()])
+
+    row(
+        f"crop to 2 m cube ({args.scene_points} pts)",
+        lambda: crop_to_cube(raw_xyz, raw_rgb, (0, 0, 0), 2.0),
+    )
+    row(
+        f"1 cm voxel grid ({args.scene_points} pts)",
+        lambda: voxel_downsample(raw_xyz, raw_rgb, 0.01),
+    )
+    for n, k in args.fps:
+        big = np.random.default_rng(0).uniform(-0.3, 0.3, size=(n, 3)).astype(np.float32)
+        row(
+            f"FPS {n} -> {k}, numpy loop (pointcloud.py)",
+            lambda b=big, k=k: farthest_point_indices(b, k),
+        )
+        row(
+            f"FPS {n} -> {k}, open3d (sampling.py)",
+            lambda b=big, k=k: sampling.farthest_point_sample(b, b, k),
+        )
+    vox, vox_rgb = voxel_downsample(raw_xyz, raw_rgb, 0.01)
+    pos = torch.as_tensor(vox, dtype=torch.float32)
+    row(f"radius graph r=0.1, 32 nbrs ({len(vox)} pts)", lambda: radius_graph(pos, 0.1, 32))
+    graph = radius_graph(pos, 0.1, 32)
+    row(
+        f"edge frames, L=4 ({graph.src.numel()} edges; PyTorch path)",
+        lambda: EdgeFrames.from_vectors(graph.vec, 4),
+    )
+    radial = RadialEmbedding(0.1, 8)
+    row(
+        f"edge blocks ({graph.src.numel()} edges; fused kernel)",
+        lambda: so2.build_edge_blocks(graph, radial),
+    )
+    points = as_point_batch([pos], [torch.as_tensor(vox_rgb, dtype=torch.float32)])
+    centre = pos.mean(0, keepdim=True)
+    row("ROI crop r1=0.2", lambda: points.region(centre, 0.2, 16))
+    demo = synthetic_demo(0, num_points=args.scene_points)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_demo(Path(tmp) / "episode.npz", demo)
+        row(f"read a demonstration ({args.scene_points} pts, .npz)", lambda: read_demo(path))
+    cpu = RiEMannPolicy.from_yaml(PRESETS["cpu"]).config.preprocess
+    dataset = DemoDataset([demo], cpu, ColorAugmentation())
+    row(
+        f"training sample, CPU preset (FPS to {cpu.max_points}, colour augmentation)",
+        lambda: dataset[0],
+    )
+    report.table(["step", "median ms"], rows)
+
+
+def bench_compile(report: Report, args) -> None:
+    """so2 ``predict`` with the per-edge work eager and through ``torch.compile``."""
+    report.add(
+        "## torch.compile of the so2 per-edge work (`set_execution(p, compiled=True)`): "
+        f"`predict` on a raw {args.scene_points}-point scene (ms, runs interleaved)",
+        "",
+    )
+    xyz, rgb, _ = scene(args.scene_points, spacing=None)
+    rows = []
+    for preset in args.presets:
+        torch.manual_seed(0)
+        policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
+        set_execution(policy, fused=False)  # compile acts on the PyTorch path
+        eager = policy.predict(xyz, rgb)["pose"]
+        start = time.perf_counter()
+        try:
+            set_execution(policy, compiled=True)
+            compiled = policy.predict(xyz, rgb)["pose"]
+        except Exception as e:  # noqa: BLE001 - report why, keep the other tables
+            report.add(f"torch.compile failed: {type(e).__name__}: {str(e).splitlines()[0]}", "")
+            return
+        first = time.perf_counter() - start
+        gap = float(np.abs(eager - compiled).max())
+
+        def run(enabled: bool, p=policy) -> None:
+            set_execution(p, compiled=enabled)
+            p.predict(xyz, rgb)
+
+        t = interleaved(
+            {"eager": lambda r=run: r(False), "compiled": lambda r=run: r(True)}, args.repeats
+        )
+        rows.append(
+            [
+                preset,
+                t["eager"].text(),
+                t["compiled"].text(),
+                ratio(t["eager"], t["compiled"]),
+                f"{first:.0f}",
+                f"{gap:.1e}",
+            ]
+        )
+    report.table(
+        [
+            "preset",
+            "eager",
+            "compiled",
+            "eager/compiled",
+            "first compiled call (s)",
+            "largest pose difference",
+        ],
+        rows,
+    )
+
+
+def bench_fused(report: Report, args) -> None:
+    """so2 ``predict`` through the fused C++ kernel against the PyTorch path, by threads."""
+    report.add(
+        f"## Fused so2 inference kernel (`riemann.nn.so2.kernel`) against the PyTorch path: "
+        f"`predict` on a raw {args.scene_points}-point scene (ms, runs interleaved)",
+        "",
+    )
+    if fused.kernel() is None:
+        report.add("The kernel could not be built here (see the warning).", "")
+        return
+    xyz, rgb, _ = scene(args.scene_points, spacing=None)
+    rows = []
+    for preset in args.presets:
+        torch.manual_seed(0)
+        policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
+
+        def run(enabled: bool, p=policy) -> np.ndarray:
+            set_execution(p, fused=enabled)
+            return p.predict(xyz, rgb)["pose"]
+
+        gap = float(np.abs(run(False) - run(True)).max())
+        for threads in sorted({1, args.threads}):
+            torch.set_num_threads(threads)
+            t = interleaved(
+                {"pytorch": lambda r=run: r(False), "fused": lambda r=run: r(True)}, args.repeats
+            )
+            rows.append(
+                [
+                    preset,
+                    str(threads),
+                    t["pytorch"].text(),
+                    t["fused"].text(),
+                    ratio(t["pytorch"], t["fused"]),
+                    f"{gap:.1e}",
+                ]
+            )
+        torch.set_num_threads(args.threads)
+    report.table(
+        ["preset", "threads", "PyTorch path", "fused", "PyTorch/fused", "largest pose difference"],
+        rows,
+    )
+
+
+def bench_chunks(report: Report, args) -> None:
+    """The so2 saliency network's forward by edges per run (``Execution.edges_per_run``) on
+    the PyTorch path."""
+    preset = "paper" if "paper" in args.presets else args.presets[0]
+    policy = RiEMannPolicy.from_yaml(PRESETS[preset], {"backbone": "so2"}).eval()
+    set_execution(policy, fused=False)
+    xyz, rgb, _ = scene(args.scene_points, spacing=None)
+    cloud = [torch.as_tensor(a, dtype=torch.float32) for a in policy.preprocess(xyz, rgb)]
+    points = as_point_batch([cloud[0]], [cloud[1]])
+    edges = policy.saliency.build_graph(points.xyz, points.batch).src.numel()
+    report.add(
+        f"## so2 saliency network ({preset} preset, {edges} edges), forward on the "
+        "PyTorch path, by edges per run of the per-edge work (ms, runs interleaved)",
+        "",
+    )
+    default = Execution().edges_per_run
+
+    def forward(size: int) -> None:
+        set_execution(policy, edges_per_run=size)
+        with torch.no_grad():
+            policy.saliency(points.xyz, points.features(torch.float32), points.batch)
+
+    sizes = {f"{n}{' (default)' if n == default else ''}": n for n in (512, 1024, 2048, 4096)}
+    sizes["one run"] = edges
+    t = interleaved({k: lambda n=n: forward(n) for k, n in sizes.items()}, args.repeats)
+    report.table(list(sizes), [[t[k].text() for k in sizes]])
+
+
+def bench_allocator(report: Report, args) -> None:
+    """The so2 paper-preset inference with and without :func:`keep_freed_memory`."""
+    code = (
+        "import sys, time, statistics, torch\n"
+        "from riemann.bench.timing import keep_freed_memory\n"
+        "from riemann.bench.workloads import scene\n"
+        "from riemann.model import RiEMannPolicy\n"
+        "if sys.argv[1] == '1': keep_freed_memory()\n"
+        "torch.set_num_threads(int(sys.argv[2]))\n"
+        "x, c, _ = scene(int(sys.argv[3]), spacing=None)\n"
+        "p = RiEMannPolicy.from_yaml('model/paper.yaml', {'backbone': 'so2'}).eval()\n"
+        "p.predict(x, c); t = []\n"
+        "for _ in range(int(sys.argv[4])):\n"
+        "    s = time.perf_counter(); p.predict(x, c); t.append(time.perf_counter() - s)\n"
+        "print(statistics.median(t))\n"
+    )
+    cells = []
+    for flag in ("0", "1"):
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                code,
+                flag,
+                str(args.threads),
+                str(args.scene_points),
+                str(args.repeats),
+            ],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        out = proc.stdout.strip().splitlines()
+        cells.append(f"{float(out[-1]) * 1e3:.0f}" if proc.returncode == 0 and out else "error")
+    report.add(
+        "## Allocator: so2 paper-preset `predict`, default glibc vs "
+        "`keep_freed_memory()` (ms, separate processes)",
+        "",
+    )
+    report.table(["default", "keep_freed_memory"], [cells])
+
+
+SECTIONS = {
+    "layer": bench_layer,
+    "policy": bench_policy,
+    "training": bench_training,
+    "other": bench_other_costs,
+    "networks": bench_networks,
+    "allocator": bench_allocator,
+    "compile": bench_compile,
+    "fused": bench_fused,
+    "chunks": bench_chunks,
+}
