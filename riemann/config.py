@@ -2,8 +2,8 @@
 
 The YAML's top-level keys are ``saliency``, ``translation``, ``orientation`` (each a
 :class:`~riemann.nn.BackboneConfig`), ``r1``, ``r2``, ``backbone``, ``direction`` and the
-optional ``offset``, ``orientation_roi``, ``min_roi_points`` and ``preprocess``. Unknown
-keys are errors, so a typo never silently falls back to a default.
+optional ``offset``, ``anchor``, ``orientation_roi``, ``min_roi_points`` and
+``preprocess``. Unknown keys are errors, so a typo never silently falls back to a default.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ class PolicyConfig:
     backbone: str = "tp"
     direction: bool = False
     offset: bool = False
+    anchor: bool = False  # aim phi and psi1 at a cloud point, add a gripper-frame offset: model.py
     orientation_roi: str = "saliency"  # centre of psi2's ROI at inference: see model.py
     min_roi_points: int = 16
     preprocess: PreprocessConfig = field(default_factory=PreprocessConfig)

@@ -13,6 +13,14 @@ the target, and its fields depend on where the ROI's border is; on the synthetic
 psi1's translation is 0.5 cm from the target where phi's point is 2-3 cm off
 (``results/learning/README.md``).
 
+``anchor: true`` is for targets off the cloud (the place stage's hand, about 13 cm from
+every point): phi and psi1 aim at an anchor, the cloud point nearest the target in
+training, and the translation is psi1's point plus the rotated constant
+``anchor_offset`` t_o, fixed in the gripper frame (the demos' mean of R^T (t - a), set by
+the training module): t = a_hat + R_hat t_o, the paper's per-task offset stated
+equivariantly. psi2's ROI and pooling are then centred on the anchor, which lies on the
+cloud.
+
 Every step uses positions only through distances or softmax-weighted means, so the whole
 policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted pose moves by ``g``.
 """
@@ -53,6 +61,7 @@ class PolicyOutput:
     orientation_roi: PointBatch  # the one psi2 saw: ``roi`` unless the ROIs are cascaded
     vectors: torch.Tensor  # psi2's per-point vector fields, (points of orientation_roi, V, 3)
     pool_weights: torch.Tensor  # their pooling weights (points of orientation_roi,)
+    anchor: torch.Tensor | None = None  # (B, 3) psi1's point with ``anchor: true``, else None
 
     @property
     def pose(self) -> torch.Tensor:
@@ -97,6 +106,12 @@ def _pool_weights(
     return torch.where(count > 0, near / count.clamp_min(1), fallback)
 
 
+def nearest_points(xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
+    """The point of each cloud ``xyz[b]`` (N_b, 3) nearest ``target[b]`` -> (B, 3): the
+    anchor of ``anchor: true``, which moves with the cloud."""
+    return torch.stack([x[(x - t).norm(dim=-1).argmin()] for x, t in zip(xyz, target, strict=True)])
+
+
 def _unit(v: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
     return v / v.norm(dim=-1, keepdim=True).clamp_min(eps)
 
@@ -117,6 +132,8 @@ class RiEMannPolicy(nn.Module):
         self.orientation = build_backbone(
             kind, INPUT_IRREPS, vector_irreps(self.num_vectors), config.orientation
         )
+        if config.anchor:  # t_o in the gripper frame; a buffer, so checkpoints carry it
+            self.register_buffer("anchor_offset", torch.zeros(3))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -160,7 +177,8 @@ class RiEMannPolicy(nn.Module):
         centre or, with ``orientation_roi: translation``, psi1's translation), and
         ``pool_center`` the predicted translation as the centre of the r2 pooling (all
         derived from the ground truth in training, so that each network learns from
-        correct inputs); None uses the predictions, as at inference.
+        correct inputs); None uses the predictions, as at inference. With ``anchor: true``
+        psi1's pooled point (the anchor), not the translation, centres psi2's ROI and pool.
         """
         points = as_point_batch(xyz, rgb, mask, min_points=self.config.min_roi_points)
         dtype = points.xyz.dtype
@@ -178,6 +196,7 @@ class RiEMannPolicy(nn.Module):
         w_t = segment_softmax(t_out[:, 0], roi.batch, B)
         target_points = roi.xyz + t_out[:, 1:4] if self.config.offset else roi.xyz
         translation = segment_sum(w_t[:, None] * target_points, roi.batch, B)
+        anchor = translation if self.config.anchor else None  # psi1's point; t comes below
 
         if orientation_center is None and self.config.orientation_roi == "translation":
             orientation_center = translation.detach()
@@ -192,9 +211,12 @@ class RiEMannPolicy(nn.Module):
         pooled = segment_sum(w_pool[:, None, None] * vectors, o_roi.batch, B)  # (B, V, 3)
 
         axes = _unit(pooled[:, :3]).transpose(-1, -2)  # columns are the axes
+        rotation = imgs(axes)
+        if anchor is not None:
+            translation = anchor + rotation @ self.anchor_offset.to(dtype)
         return PolicyOutput(
             translation=translation,
-            rotation=imgs(axes),
+            rotation=rotation,
             direction=_unit(pooled[:, 3]) if self.config.direction else None,
             saliency_point=saliency_point,
             axes=axes,
@@ -205,6 +227,7 @@ class RiEMannPolicy(nn.Module):
             orientation_roi=o_roi,
             vectors=vectors,
             pool_weights=w_pool,
+            anchor=anchor,
         )
 
     def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -277,6 +300,7 @@ def policy_loss(
     heatmap_sigma: float = 0.01,
     translation_heatmap_weight: float = 0.0,
     axis_field_weight: float = 0.0,
+    anchor_target: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """Algorithm 1's loss: squared position errors of phi and psi1, squared axis errors.
 
@@ -285,13 +309,19 @@ def policy_loss(
     ``heatmap_weight > 0`` adds that multiple of :func:`heatmap_divergence` for phi,
     ``translation_heatmap_weight > 0`` for psi1 (both of width ``heatmap_sigma``).
     ``axis_field_weight > 0`` adds that multiple of :func:`axis_field_error` to the axes
-    term.
+    term. ``anchor_target`` (B, 3), for a policy with ``anchor: true``: phi's, psi1's and the
+    heat maps' target instead of the pose's translation (the offset t_o is not learned).
     """
     t = target_pose[:, :3, 3].to(out.translation.dtype)
     R = target_pose[:, :3, :3].to(out.axes.dtype)
+    psi1 = out.translation
+    if out.anchor is not None:
+        if anchor_target is None:
+            raise ValueError("a policy with anchor: true needs the anchor_target")
+        t, psi1 = anchor_target.to(t.dtype), out.anchor
     terms = {
         "saliency": F.mse_loss(out.saliency_point, t),
-        "translation": F.mse_loss(out.translation, t),
+        "translation": F.mse_loss(psi1, t),
         "axes": F.mse_loss(out.axes, R),
     }
     orientation = terms["axes"]

@@ -11,7 +11,7 @@ import torch
 
 from riemann.config import PolicyConfig
 from riemann.geometry import geodesic_distance, rotation_angle
-from riemann.model import PolicyOutput, RiEMannPolicy, policy_loss
+from riemann.model import PolicyOutput, RiEMannPolicy, nearest_points, policy_loss
 
 
 def _plain(value: Any) -> Any:
@@ -38,6 +38,10 @@ class RiEMannModule(L.LightningModule):
     :func:`riemann.model.heatmap_divergence`), off at 0; ``translation_heatmap_weight``
     the same term for psi1 on its ROI. ``axis_field_weight``: psi2's per-point axis term
     (:func:`riemann.model.axis_field_error`), off at 0.
+    With the policy's ``anchor: true``, the anchor (each training cloud's point nearest
+    the target) replaces the target as phi's and psi1's label and as every ground-truth
+    centre, and the policy's offset t_o is set at the start of training to the training
+    demos' mean of R^T (t - a).
     Validation always uses predictions.
     """
 
@@ -69,6 +73,26 @@ class RiEMannModule(L.LightningModule):
         # The resolved configuration travels with the weights: load() needs no YAML file.
         checkpoint["policy_config"] = _plain(self.policy.config.to_dict())
 
+    def on_train_start(self) -> None:
+        """With ``anchor: true``, t_o from the training demos in closed form (their mean of
+        R^T (t - a)) before the first step: a constant of the task, not a weight to learn."""
+        if self.policy.config.anchor:
+            dataset = self.trainer.train_dataloader.dataset
+            items = [dataset[i] for i in range(len(dataset))]
+            pose = torch.stack([it["pose"] for it in items])
+            R, t = pose[:, :3, :3], pose[:, :3, 3]
+            a = nearest_points([it["xyz"].to(t.dtype) for it in items], t)
+            offset = (R.transpose(-1, -2) @ (t - a)[..., None])[..., 0].mean(0)
+            self.policy.anchor_offset.copy_(offset)
+
+    def reference_point(self, batch: dict[str, Any]) -> torch.Tensor:
+        """(B, 3) the ground-truth centre and label of phi and psi1: the target's
+        translation, or with ``anchor: true`` each cloud's point nearest it."""
+        target = batch["pose"][:, :3, 3]
+        if not self.policy.config.anchor:
+            return target
+        return nearest_points(batch["xyz"], target.to(batch["xyz"][0].dtype)).to(target.dtype)
+
     def forward(
         self,
         batch: dict[str, Any],
@@ -76,7 +100,7 @@ class RiEMannModule(L.LightningModule):
         ground_truth_pool: bool = False,
         roi_jitter: float = 0.0,
     ) -> PolicyOutput:
-        target = batch["pose"][:, :3, 3]
+        target = self.reference_point(batch)
         roi_center = target + roi_jitter * torch.randn_like(target) if ground_truth_roi else None
         return self.policy(
             batch["xyz"], batch["rgb"],
@@ -99,6 +123,7 @@ class RiEMannModule(L.LightningModule):
             heatmap_weight=h.heatmap_weight, heatmap_sigma=h.heatmap_sigma,
             translation_heatmap_weight=h.translation_heatmap_weight,
             axis_field_weight=h.axis_field_weight,
+            anchor_target=self.reference_point(batch) if self.policy.config.anchor else None,
         )
         bs = len(batch["xyz"])
         self.log_dict({f"train/{k}": v for k, v in terms.items()}, batch_size=bs, prog_bar=False)

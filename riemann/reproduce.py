@@ -104,7 +104,6 @@ def train_stage(
         f"--data.stage={stage}",
         f"--data.setting={preset.demo_setting}",
         f"--data.episodes={preset.demo_episodes}",
-        f"--data.simulated_episodes={preset.demo_episodes}",
         "--data.synthetic_episodes=0",
         f"--trainer.default_root_dir={root}",
         *fit_args,

@@ -3,8 +3,10 @@ psi2's per-point axis term."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import pytest
 import torch
 
 from riemann.data.batch import PointBatch
@@ -128,3 +130,18 @@ def test_axis_field_error_by_hand():
     assert math.isclose(terms["axis_field"].item(), 0.5 * 4 / 9)
     assert math.isclose(terms["total"].item(), (terms["saliency"] + terms["translation"]
                         + 0.1 * (terms["axes"] + 2.0 * terms["axis_field"])).item())
+
+
+def test_anchor_target_labels_phi_and_psi1():
+    xyz = torch.tensor([[0.0, 0, 0], [0.1, 0, 0], [0, 0.2, 0]], dtype=torch.float64)
+    logits = torch.tensor([0.3, -0.1, 0.5], dtype=torch.float64)
+    out = _output(xyz, logits, torch.zeros(3, dtype=torch.long))
+    psi1 = torch.tensor([[0.05, 0.0, 0.0]], dtype=torch.float64)
+    out = dataclasses.replace(out, anchor=psi1, translation=psi1 + 1.0)  # t = anchor + R t_o
+    anchor, target = xyz[1:2], _target(torch.tensor([[0.1, 0.0, 0.13]], dtype=torch.float64))
+    terms = policy_loss(out, target, anchor_target=anchor)
+    saliency = ((out.saliency_point - anchor) ** 2).mean()
+    assert math.isclose(terms["saliency"].item(), saliency.item())
+    assert math.isclose(terms["translation"].item(), ((psi1 - anchor) ** 2).mean().item())
+    with pytest.raises(ValueError, match="anchor_target"):
+        policy_loss(out, target)

@@ -7,6 +7,8 @@ import pytest
 import torch
 
 from riemann import PolicyConfig, RiEMannPolicy
+from riemann.geometry import apply, random_pose
+from riemann.module import RiEMannModule
 
 
 @pytest.fixture(scope="module")
@@ -139,3 +141,26 @@ def test_overrides_are_merged():
     cfg = PolicyConfig.from_yaml("conf/model/paper.yaml", {"saliency": {"layers": 1}, "r1": 0.3})
     assert cfg.saliency.layers == 1 and cfg.saliency.max_degree == 4 and cfg.r1 == 0.3
     assert cfg.translation.max_degree == 3 and cfg.orientation.radius == 0.07
+
+
+def test_anchor_offset_turns_with_the_gripper_and_reloads(tmp_path, generator):
+    """t = anchor + R t_o keeps the policy equivariant, and the checkpoint carries t_o."""
+    module = RiEMannModule("conf/model/cpu.yaml", {"anchor": True, "offset": True})
+    policy = module.policy.double().eval()
+    policy.anchor_offset.copy_(torch.tensor([0.01, -0.12, 0.05]))
+    xyz = 0.15 * torch.rand(160, 3, generator=generator, dtype=torch.float64)
+    rgb = torch.rand(160, 3, generator=generator, dtype=torch.float64)
+    g = random_pose(3, translation_scale=0.5, generator=generator)
+    with torch.no_grad():
+        out = policy([xyz] + [apply(p, xyz) for p in g], [rgb] * 4)
+    offset = out.rotation @ policy.anchor_offset
+    assert torch.allclose(out.translation, out.anchor + offset, atol=1e-12)
+    R, t = g[:, :3, :3], g[:, :3, 3]
+    assert torch.allclose(out.translation[1:], (R @ out.translation[0]) + t, atol=1e-9)
+    assert torch.allclose(out.rotation[1:], R @ out.rotation[0], atol=1e-9)
+    checkpoint = {"state_dict": module.state_dict()}
+    module.on_save_checkpoint(checkpoint)
+    torch.save(checkpoint, tmp_path / "anchor.ckpt")
+    loaded = RiEMannPolicy.load(tmp_path / "anchor.ckpt")
+    assert loaded.config.anchor
+    assert torch.allclose(loaded.anchor_offset.double(), policy.anchor_offset)

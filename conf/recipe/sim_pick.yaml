@@ -1,32 +1,34 @@
-# The embedded default of `python -m riemann.fit` (over conf/fit.yaml): the mug_on_rack pick
-# stage from 10 simulated demonstrations in setting T (seeds 0-9, simulated and cached under
-# data/ on first use), validated on 5 NP demonstrations. INTERIM: being tuned this session.
+# The embedded default of `python -m riemann.fit` (over conf/fit.yaml), and the recipe of
+# every stage whose target lies on the cloud (pick, grasp): 10 simulated demonstrations in
+# setting T (seeds 0-9), validated on 5 more (seeds 10-14; the best epoch by their D_geo is
+# kept), all simulated and cached under data/ on first use. The preset is
+# conf/model/sim.yaml; training takes about 6 minutes on 2 free cores.
 model:
-  model_config: conf/model/cpu.yaml
-  model_overrides:
-    r1: 0.16
-    r2: 0.03
-    preprocess: {voxel_size: 0.01, max_points: 4096}
-    translation: {radius: 0.08, max_neighbors: 48}
-    orientation: {radius: 0.08, max_neighbors: 64}
+  model_config: conf/model/sim.yaml
+  model_overrides: null
+  # The authors' 1e-3 / 5e-4 learn too slowly for a few-minute run of 10 demos.
   lr_saliency: 5.0e-3
   lr_translation: 5.0e-3
   lr_orientation: 5.0e-3
-  lr_step_epochs: 30
+  lr_step_epochs: 45
   axis_weight: 0.1
   position_warmup_epochs: 1
   roi_reference: ground_truth
+  # psi1 learns from ROIs off the target by as much as phi's error, with a dense heat map
+  # that rewards the target; psi2 gets a term on every pooled point (results/learning/).
   roi_jitter: 0.015
   translation_heatmap_weight: 0.01
   axis_field_weight: 1.0
+trainer:
+  max_epochs: 60
 data:
   root: data
   task: mug_on_rack
   stage: pick
   setting: T
+  simulated_episodes: 15
   episodes: 10
-  simulated_episodes: 10
-  val_setting: NP
-  val_episodes: 5
+  val_setting: null
+  val_fraction: 0.34  # the last 5 of the 15 episodes
   batch_size: 1
   augment: true

@@ -1,6 +1,6 @@
 # python -m riemann.reproduce --task plane_on_shelf: demos, one policy per stage, physics evaluation.
 task: plane_on_shelf
-demos: {setting: T, episodes: 10}  # demonstration seeds 0-9, every stage of each episode
+demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
 stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
   pick: conf/recipe/sim_pick.yaml
   place: conf/recipe/sim_place.yaml

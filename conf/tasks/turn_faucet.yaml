@@ -1,6 +1,6 @@
 # python -m riemann.reproduce --task turn_faucet: demos, one policy per stage, physics evaluation.
 task: turn_faucet
-demos: {setting: T, episodes: 10}  # demonstration seeds 0-9, every stage of each episode
+demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
 stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
   grasp: conf/recipe/sim_pick.yaml
   turn: conf/recipe/sim_turn.yaml  # predicts the direction, re-predicted every control step
