@@ -70,9 +70,7 @@ class PolicyConfig:
         return _build(cls, data, source)
 
     @classmethod
-    def from_yaml(
-        cls, path: str | Path, overrides: dict[str, Any] | None = None
-    ) -> PolicyConfig:
+    def from_yaml(cls, path: str | Path, overrides: dict[str, Any] | None = None) -> PolicyConfig:
         """Read a model YAML, deep-merge ``overrides`` (same shape) into it, validate."""
         path = resolve_config_path(path)
         with open(path) as f:

@@ -137,9 +137,7 @@ class RiEMannPolicy(nn.Module):
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_yaml(
-        cls, path: str | Path, overrides: dict[str, Any] | None = None
-    ) -> RiEMannPolicy:
+    def from_yaml(cls, path: str | Path, overrides: dict[str, Any] | None = None) -> RiEMannPolicy:
         """Build an untrained policy from a model YAML (see :mod:`riemann.config`)."""
         return cls(PolicyConfig.from_yaml(path, overrides))
 
@@ -233,7 +231,8 @@ class RiEMannPolicy(nn.Module):
     def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Crop, voxel grid and point budget of the configuration, on one raw scene."""
         return preprocess_cloud(
-            np.asarray(xyz, dtype=np.float64), np.asarray(rgb, dtype=np.float64),
+            np.asarray(xyz, dtype=np.float64),
+            np.asarray(rgb, dtype=np.float64),
             self.config.preprocess,
         )
 

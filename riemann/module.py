@@ -103,7 +103,8 @@ class RiEMannModule(L.LightningModule):
         target = self.reference_point(batch)
         roi_center = target + roi_jitter * torch.randn_like(target) if ground_truth_roi else None
         return self.policy(
-            batch["xyz"], batch["rgb"],
+            batch["xyz"],
+            batch["rgb"],
             roi_center=roi_center,
             orientation_center=target if ground_truth_roi else None,
             pool_center=target if ground_truth_pool else None,
@@ -118,9 +119,13 @@ class RiEMannModule(L.LightningModule):
             roi_jitter=h.roi_jitter,
         )
         terms = policy_loss(
-            out, batch["pose"], batch.get("direction"), h.axis_weight,
+            out,
+            batch["pose"],
+            batch.get("direction"),
+            h.axis_weight,
             position_only=self.current_epoch < h.position_warmup_epochs,
-            heatmap_weight=h.heatmap_weight, heatmap_sigma=h.heatmap_sigma,
+            heatmap_weight=h.heatmap_weight,
+            heatmap_sigma=h.heatmap_sigma,
             translation_heatmap_weight=h.translation_heatmap_weight,
             axis_field_weight=h.axis_field_weight,
             anchor_target=self.reference_point(batch) if self.policy.config.anchor else None,
@@ -138,17 +143,20 @@ class RiEMannModule(L.LightningModule):
             "val/geodesic": geodesic_distance(target, out.pose).mean(),
             "val/translation_error": (out.translation - target[:, :3, 3]).norm(dim=-1).mean(),
             "val/rotation_error_deg": rotation_angle(target[:, :3, :3], out.rotation).mean()
-            * 180 / math.pi,
+            * 180
+            / math.pi,
             "val/saliency_error": (out.saliency_point - target[:, :3, 3]).norm(dim=-1).mean(),
         }
         self.log_dict(metrics, batch_size=bs, prog_bar=True)
 
     def configure_optimizers(self):
         h = self.hparams
-        optimizer = torch.optim.Adam([
-            {"params": self.policy.saliency.parameters(), "lr": h.lr_saliency},
-            {"params": self.policy.translation_net.parameters(), "lr": h.lr_translation},
-            {"params": self.policy.orientation.parameters(), "lr": h.lr_orientation},
-        ])
+        optimizer = torch.optim.Adam(
+            [
+                {"params": self.policy.saliency.parameters(), "lr": h.lr_saliency},
+                {"params": self.policy.translation_net.parameters(), "lr": h.lr_translation},
+                {"params": self.policy.orientation.parameters(), "lr": h.lr_orientation},
+            ]
+        )
         scheduler = torch.optim.lr_scheduler.StepLR(optimizer, h.lr_step_epochs, h.lr_gamma)
         return [optimizer], [scheduler]

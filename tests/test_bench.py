@@ -22,8 +22,14 @@ def test_quick_bench_writes_its_tables(tmp_path):
     path = bench.main(["--quick", "--threads", "1", "--out", str(tmp_path), "--machine", "m"])
     text = path.read_text()
     assert path == tmp_path / "m.md"
-    for heading in ("## One layer", "## One network", "## Whole policy", "## Where else",
-                    "## Fused so2 inference kernel", "## so2 saliency network"):
+    for heading in (
+        "## One layer",
+        "## One network",
+        "## Whole policy",
+        "## Where else",
+        "## Fused so2 inference kernel",
+        "## so2 saliency network",
+    ):
         assert heading in text
     assert "FPS 2048 -> 256, open3d" in text
     table = [line for line in text.splitlines() if line.startswith("| 2 | 96 |")]

@@ -48,8 +48,12 @@ def test_round_trip_without_direction(tmp_path):
 def rewrite(tmp_path, **changes):
     """A demo file with some arrays replaced or (value None) removed, written by hand."""
     demo = make_demo()
-    arrays = {"xyz": demo.xyz, "rgb": demo.rgb, "pose": demo.pose,
-              "meta": np.array(json.dumps(demo.meta))}
+    arrays = {
+        "xyz": demo.xyz,
+        "rgb": demo.rgb,
+        "pose": demo.pose,
+        "meta": np.array(json.dumps(demo.meta)),
+    }
     for k, v in changes.items():
         if v is None:
             arrays.pop(k)
@@ -111,8 +115,9 @@ def test_empty_folder_is_an_error(tmp_path):
 
 def test_a_truncated_demo_file_is_named_in_the_error(tmp_path):
     rng = np.random.default_rng(0)
-    path = write_demo(tmp_path / "episode_000001.npz",
-                      Demo(rng.random((50, 3)), rng.random((50, 3)), np.eye(4)))
+    path = write_demo(
+        tmp_path / "episode_000001.npz", Demo(rng.random((50, 3)), rng.random((50, 3)), np.eye(4))
+    )
     data = path.read_bytes()
     path.write_bytes(data[: len(data) // 2])  # an interrupted copy
     with pytest.raises(DemoFormatError, match="episode_000001.npz: not a readable .npz"):

@@ -34,8 +34,13 @@ def test_policy_is_equivariant(preset, backbone, direction, generator):
         pytest.skip("the paper preset is slow on a CPU: its direction variant covers more")
     path, n, overrides = PRESETS[preset]
     # The direction variant also turns on the offset field and the cascaded ROIs.
-    overrides = {**overrides, "backbone": backbone, "direction": direction, "offset": direction,
-                 "orientation_roi": "translation" if direction else "saliency"}
+    overrides = {
+        **overrides,
+        "backbone": backbone,
+        "direction": direction,
+        "offset": direction,
+        "orientation_roi": "translation" if direction else "saliency",
+    }
     with float64_default():  # e3nn bakes its Clebsch-Gordan constants at construction
         policy = RiEMannPolicy.from_yaml(path, overrides).double().eval()
     xyz, rgb = scene(n, generator)
@@ -67,8 +72,9 @@ def test_policy_is_equivariant(preset, backbone, direction, generator):
 def test_backbone_fields_turn_by_wigner_d(backbone, max_degree, generator):
     from e3nn import o3
 
-    cfg = BackboneConfig(layers=2, max_degree=max_degree, channels=4, heads=2, radius=0.08,
-                         max_neighbors=12)
+    cfg = BackboneConfig(
+        layers=2, max_degree=max_degree, channels=4, heads=2, radius=0.08, max_neighbors=12
+    )
     irreps_out = o3.Irreps("2x0e + 2x1e + 1x2e")
     with float64_default():
         net = build_backbone(backbone, "4x0e", irreps_out, cfg).double()

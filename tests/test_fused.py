@@ -40,8 +40,9 @@ def _both_paths(net: torch.nn.Module, pos: torch.Tensor, feats: torch.Tensor):
 @pytest.mark.parametrize(("lmax", "heads"), [(0, 1), (1, 1), (2, 2), (3, 1), (4, 2)])
 def test_fused_kernel_gives_the_pytorch_outputs_in_float64(lmax, heads):
     torch.manual_seed(lmax)
-    config = BackboneConfig(layers=3, max_degree=lmax, channels=4, heads=heads, radius=0.35,
-                            max_neighbors=40)
+    config = BackboneConfig(
+        layers=3, max_degree=lmax, channels=4, heads=heads, radius=0.35, max_neighbors=40
+    )
     irreps_out = o3.Irreps([(2, (l, 1)) for l in range(lmax + 1)])
     net = build_backbone("so2", "4x0e", irreps_out, config).double()
     pos, feats = _sparse_cloud()

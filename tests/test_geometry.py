@@ -33,8 +33,15 @@ def axis_angle(axis, angle, dtype=torch.float64):
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 @pytest.mark.parametrize(
     "axis,angle",
-    [([0, 0, 1], math.pi / 2), ([1, 0, 0], 0.3), ([1, 1, 0], 2.0), ([1, 2, 3], 1e-5),
-     ([0, 1, 0], math.pi - 1e-6), ([1, -1, 2], math.pi), ([0, 0, 1], 0.0)],
+    [
+        ([0, 0, 1], math.pi / 2),
+        ([1, 0, 0], 0.3),
+        ([1, 1, 0], 2.0),
+        ([1, 2, 3], 1e-5),
+        ([0, 1, 0], math.pi - 1e-6),
+        ([1, -1, 2], math.pi),
+        ([0, 0, 1], 0.0),
+    ],
 )
 def test_log_of_known_rotation(axis, angle, dtype):
     R = axis_angle(axis, angle, dtype)
@@ -59,8 +66,11 @@ def test_log_exact_at_pi_about_known_axes():
 
 def test_rotation_about_z_by_hand():
     R = rotation_about_z(math.pi / 2)
-    assert torch.allclose(R @ torch.tensor([1.0, 0, 0], dtype=R.dtype),
-                          torch.tensor([0.0, 1, 0], dtype=R.dtype), atol=1e-15)
+    assert torch.allclose(
+        R @ torch.tensor([1.0, 0, 0], dtype=R.dtype),
+        torch.tensor([0.0, 1, 0], dtype=R.dtype),
+        atol=1e-15,
+    )
 
 
 def test_geodesic_distance_by_hand():

@@ -28,9 +28,17 @@ def _output(xyz: torch.Tensor, logits: torch.Tensor, batch: torch.Tensor) -> Pol
     saliency = torch.zeros(B, 3, dtype=xyz.dtype).index_add_(0, batch, w[:, None] * xyz)
     eye = torch.eye(3, dtype=xyz.dtype).expand(B, 3, 3)
     return PolicyOutput(
-        translation=saliency, rotation=eye, direction=None, saliency_point=saliency,
-        axes=eye, saliency_logits=logits, translation_logits=logits, points=points, roi=points,
-        orientation_roi=points, vectors=torch.eye(3, dtype=xyz.dtype).expand(len(xyz), 3, 3),
+        translation=saliency,
+        rotation=eye,
+        direction=None,
+        saliency_point=saliency,
+        axes=eye,
+        saliency_logits=logits,
+        translation_logits=logits,
+        points=points,
+        roi=points,
+        orientation_roi=points,
+        vectors=torch.eye(3, dtype=xyz.dtype).expand(len(xyz), 3, 3),
         pool_weights=w,
     )
 
@@ -65,16 +73,19 @@ def test_heatmap_divergence_by_hand_and_zero_at_its_label():
     # Squared distances 0, 0.01, 0.04 -> label proportional to exp(0), exp(-0.5), exp(-2).
     q = torch.tensor([1.0, math.exp(-0.5), math.exp(-2.0)], dtype=torch.float64)
     q = q / q.sum()
-    uniform = heatmap_divergence(_output(xyz, torch.zeros(3, dtype=torch.float64), batch),
-                                 target, sigma)
+    uniform = heatmap_divergence(
+        _output(xyz, torch.zeros(3, dtype=torch.float64), batch), target, sigma
+    )
     assert math.isclose(uniform.item(), float((q * (q * 3).log()).sum()), rel_tol=1e-12)
     at_label = heatmap_divergence(_output(xyz, q.log() + 7.0, batch), target, sigma)
     assert abs(at_label.item()) < 1e-12
     out = _output(xyz, torch.zeros(3, dtype=torch.float64), batch)
     terms = policy_loss(out, _target(target), heatmap_weight=0.5, heatmap_sigma=sigma)
-    assert math.isclose(terms["total"].item(),
-                        (terms["saliency"] + terms["translation"] + 0.1 * terms["axes"]
-                         + 0.5 * uniform).item(), rel_tol=1e-12)
+    assert math.isclose(
+        terms["total"].item(),
+        (terms["saliency"] + terms["translation"] + 0.1 * terms["axes"] + 0.5 * uniform).item(),
+        rel_tol=1e-12,
+    )
 
 
 def test_heatmap_divergence_is_per_cloud_and_invariant_to_rigid_motions():
@@ -85,9 +96,15 @@ def test_heatmap_divergence_is_per_cloud_and_invariant_to_rigid_motions():
     target = torch.rand(2, 3, dtype=torch.float64)
     both = heatmap_divergence(_output(xyz, logits, batch), target, 0.05)
     alone = [
-        heatmap_divergence(_output(xyz[batch == b], logits[batch == b],
-                                   torch.zeros(int((batch == b).sum()), dtype=torch.long)),
-                           target[b : b + 1], 0.05)
+        heatmap_divergence(
+            _output(
+                xyz[batch == b],
+                logits[batch == b],
+                torch.zeros(int((batch == b).sum()), dtype=torch.long),
+            ),
+            target[b : b + 1],
+            0.05,
+        )
         for b in (0, 1)
     ]
     torch.testing.assert_close(both, (alone[0] + alone[1]) / 2)
@@ -128,8 +145,14 @@ def test_axis_field_error_by_hand():
     target[0, :3, :3] = quarter
     terms = policy_loss(out, target, axis_weight=0.1, axis_field_weight=2.0)
     assert math.isclose(terms["axis_field"].item(), 0.5 * 4 / 9)
-    assert math.isclose(terms["total"].item(), (terms["saliency"] + terms["translation"]
-                        + 0.1 * (terms["axes"] + 2.0 * terms["axis_field"])).item())
+    assert math.isclose(
+        terms["total"].item(),
+        (
+            terms["saliency"]
+            + terms["translation"]
+            + 0.1 * (terms["axes"] + 2.0 * terms["axis_field"])
+        ).item(),
+    )
 
 
 def test_anchor_target_labels_phi_and_psi1():

@@ -54,8 +54,9 @@ def test_pool_centre_follows_the_reference():
     o_roi = predicted.orientation_roi
     roi = o_roi.xyz
     near = lambda c: (roi - c).norm(dim=-1) < module.policy.config.r2  # noqa: E731
-    vectors = module.policy.orientation(roi, o_roi.features(torch.float32),
-                                        o_roi.batch).reshape(-1, 3, 3)
+    vectors = module.policy.orientation(roi, o_roi.features(torch.float32), o_roi.batch).reshape(
+        -1, 3, 3
+    )
 
     def axes_pooled_at(centre):
         pooled = vectors[near(centre)].mean(0)

@@ -41,8 +41,10 @@ def test_padding_mask_equals_list_of_clouds(policy):
     xyz[1], rgb[1], mask[1] = torch.from_numpy(x2), torch.from_numpy(c2), True
     with torch.no_grad():
         padded = policy(xyz, rgb, mask)
-        listed = policy([torch.from_numpy(x1), torch.from_numpy(x2)],
-                        [torch.from_numpy(c1), torch.from_numpy(c2)])
+        listed = policy(
+            [torch.from_numpy(x1), torch.from_numpy(x2)],
+            [torch.from_numpy(c1), torch.from_numpy(c2)],
+        )
         alone = policy([torch.from_numpy(x2)], [torch.from_numpy(c2)])
     assert torch.allclose(padded.translation, listed.translation, atol=1e-6)
     assert torch.allclose(padded.rotation, listed.rotation, atol=1e-5)

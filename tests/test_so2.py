@@ -123,8 +123,11 @@ def test_rotations_written_out_for_torch_compile_match_the_eager_ones():
 
 def _compiled_outputs(net, pos, feats, monkeypatch, backend):
     """The backbone's outputs with its per-edge work eager, then through torch.compile."""
-    monkeypatch.setattr(so2_layer, "compiled_edge_attention",
-                        lambda: torch.compile(so2.edge_attention, backend=backend))
+    monkeypatch.setattr(
+        so2_layer,
+        "compiled_edge_attention",
+        lambda: torch.compile(so2.edge_attention, backend=backend),
+    )
     eager = net(pos, feats)
     set_execution(net, compiled=True)
     return eager, net(pos, feats)
@@ -232,8 +235,9 @@ def test_runs_of_nodes_give_the_same_outputs_and_gradients(recompute):
         net.zero_grad()
         out = net(pos, feats)
         out.square().sum().backward()
-        results.append([out.detach()] + [p.grad.clone() for p in net.parameters()
-                                         if p.grad is not None])
+        results.append(
+            [out.detach()] + [p.grad.clone() for p in net.parameters() if p.grad is not None]
+        )
     graph = radius_graph(pos, config.radius, config.max_neighbors)
     runs = so2.build_neighbourhood(graph, net.radial_embedding, config.max_degree, 13).runs
     assert len(runs) > 5 and len({run.envelope.shape[1] for run in runs}) > 2

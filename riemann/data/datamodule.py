@@ -147,8 +147,10 @@ class RiEMannDataModule(L.LightningDataModule):
         else:
             n_val = max(1, round(h.val_fraction * len(files))) if h.val_fraction > 0 else 0
             if n_val >= len(files):
-                raise ValueError(f"{self._directory(h.setting)}: {len(files)} episode(s) are "
-                                 "too few to hold out a validation split")
+                raise ValueError(
+                    f"{self._directory(h.setting)}: {len(files)} episode(s) are "
+                    "too few to hold out a validation split"
+                )
             train_files, val_files = files[: len(files) - n_val], files[len(files) - n_val :]
         if h.episodes is not None:
             train_files = train_files[: h.episodes]
@@ -163,12 +165,18 @@ class RiEMannDataModule(L.LightningDataModule):
 
     def train_dataloader(self) -> DataLoader:
         return DataLoader(
-            self.train_set, batch_size=self.hparams.batch_size, shuffle=True,
-            num_workers=self.hparams.num_workers, collate_fn=collate_clouds,
+            self.train_set,
+            batch_size=self.hparams.batch_size,
+            shuffle=True,
+            num_workers=self.hparams.num_workers,
+            collate_fn=collate_clouds,
         )
 
     def val_dataloader(self) -> DataLoader:
         return DataLoader(
-            self.val_set, batch_size=self.hparams.batch_size, shuffle=False,
-            num_workers=self.hparams.num_workers, collate_fn=collate_clouds,
+            self.val_set,
+            batch_size=self.hparams.batch_size,
+            shuffle=False,
+            num_workers=self.hparams.num_workers,
+            collate_fn=collate_clouds,
         )

@@ -84,8 +84,9 @@ def radius_graph_kdtree(
     for cloud in np.unique(b):
         idx = np.flatnonzero(b == cloud)
         k = min(max_neighbors + 1, len(idx))
-        dist, nbr = cKDTree(xyz[idx]).query(xyz[idx], k=k, distance_upper_bound=radius,
-                                            workers=torch.get_num_threads())
+        dist, nbr = cKDTree(xyz[idx]).query(
+            xyz[idx], k=k, distance_upper_bound=radius, workers=torch.get_num_threads()
+        )
         dist, nbr = dist.reshape(len(idx), k), nbr.reshape(len(idx), k)
         centre = np.broadcast_to(np.arange(len(idx))[:, None], nbr.shape)
         keep = np.isfinite(dist) & (nbr != centre) & (dist <= radius)

@@ -35,7 +35,10 @@ class RadialEmbedding(nn.Module):
 def radial_mlp(basis: int, hidden: int, out: int) -> nn.Sequential:
     """MLP from the radial embedding to per-edge tensor-product weights."""
     return nn.Sequential(
-        nn.Linear(basis, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(),
+        nn.Linear(basis, hidden),
+        nn.SiLU(),
+        nn.Linear(hidden, hidden),
+        nn.SiLU(),
         nn.Linear(hidden, out),
     )
 
@@ -110,8 +113,12 @@ def neighbour_softmax(
 
 
 def aggregate_heads(
-    irreps: o3.Irreps, heads: int, alpha: torch.Tensor, values: torch.Tensor,
-    dst: torch.Tensor, num_nodes: int,
+    irreps: o3.Irreps,
+    heads: int,
+    alpha: torch.Tensor,
+    values: torch.Tensor,
+    dst: torch.Tensor,
+    num_nodes: int,
 ) -> torch.Tensor:
     """Sum of attention-weighted edge values per node; head h weighs its share of channels."""
     weighted = []

@@ -42,8 +42,12 @@ def channelwise_tensor_product(
                     instructions.append((i1, i2, len(out), "uvu", True))
                     out.append((mul, ir3))
     return o3.TensorProduct(
-        irreps_node, irreps_sh, o3.Irreps(out), instructions,
-        shared_weights=False, internal_weights=False,
+        irreps_node,
+        irreps_sh,
+        o3.Irreps(out),
+        instructions,
+        shared_weights=False,
+        internal_weights=False,
     )
 
 
@@ -69,7 +73,11 @@ class AttentionLayer(nn.Module):
         self.residual = o3.Irreps(irreps_node) == self.hidden
 
     def forward(
-        self, h: torch.Tensor, graph: Graph, sh: torch.Tensor, emb: torch.Tensor,
+        self,
+        h: torch.Tensor,
+        graph: Graph,
+        sh: torch.Tensor,
+        emb: torch.Tensor,
         envelope: torch.Tensor,
     ) -> torch.Tensor:
         edge = self.tp(h[graph.src], sh, self.radial(emb))

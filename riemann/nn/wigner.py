@@ -144,15 +144,18 @@ class EdgeFrames:
         ``cos(m_r a)``, ``sin(m_r a)``, ``cos(m_r b)``, ``sin(m_r b)`` (rows r of the layout)."""
         tables = frame_constants(lmax)[2].to(vec)
         cos_a, sin_a, cos_b, sin_b = edge_angles(vec)
-        return torch.cat([tables.T @ multiple_angles(c, s, lmax).T
-                          for c, s in ((cos_a, sin_a), (cos_b, sin_b))])
+        return torch.cat(
+            [tables.T @ multiple_angles(c, s, lmax).T for c, s in ((cos_a, sin_a), (cos_b, sin_b))]
+        )
 
     def split(self, edges: list[int]) -> list[EdgeFrames]:
         """The frames of consecutive runs of ``edges[i]`` edges, each contiguous (so that
         compiled code sees the same strides for every run and every graph)."""
         tables = (t.split(edges, -1) for t in (self.cos_a, self.sin_a, self.cos_b, self.sin_b))
-        return [EdgeFrames(*(t.contiguous() for t in run), self.j, self.partner, self.pattern)
-                for run in zip(*tables, strict=True)]
+        return [
+            EdgeFrames(*(t.contiguous() for t in run), self.j, self.partner, self.pattern)
+            for run in zip(*tables, strict=True)
+        ]
 
     def _about_y(self, x: torch.Tensor, cos: torch.Tensor, sin: torch.Tensor, sign: float):
         """``D_y(sign * t) x`` for x (K', C, E), rows the first K' of the layout."""
@@ -191,8 +194,9 @@ class EdgeFrames:
     # over (C, E) instead of dense products with J: on one run of 1024 edges at degree 4,
     # 1.3 ms against 2.0 ms for the compiled dense form and 3.2 ms eager (measured once,
     # by a script that timed SO2 attention on runs of the paper preset's phi).
-    def _rows_about_y(self, rows: list[torch.Tensor], cos: torch.Tensor, sin: torch.Tensor,
-                      sign: float) -> list[torch.Tensor]:
+    def _rows_about_y(
+        self, rows: list[torch.Tensor], cos: torch.Tensor, sin: torch.Tensor, sign: float
+    ) -> list[torch.Tensor]:
         partner = self.pattern[0]
         return [cos[r] * rows[r] - sign * sin[r] * rows[partner[r]] for r in range(len(rows))]
 
@@ -214,8 +218,7 @@ def _sparse_pattern(lmax: int) -> tuple[tuple[int, ...], tuple, tuple]:
 
     def rows(m: torch.Tensor) -> tuple:
         return tuple(
-            tuple((int(s), float(m[r, s])) for s in torch.nonzero(m[r]).flatten())
-            for r in range(K)
+            tuple((int(s), float(m[r, s])) for s in torch.nonzero(m[r]).flatten()) for r in range(K)
         )
 
     return tuple(partner.tolist()), rows(J), rows(J.T)

@@ -30,10 +30,10 @@ def coefficient_index(channels: int, lmax: int) -> torch.Tensor:
     order-major order (:func:`order_major_layout`): (K*C,)."""
     index = [
         channels * l * l + c * (2 * l + 1) + l + m
-        for l, m in order_major_layout(lmax) for c in range(channels)
+        for l, m in order_major_layout(lmax)
+        for c in range(channels)
     ]
     return torch.tensor(index)  # index[k * C + c]: e3nn position of coefficient k, channel c
-
 
 
 class SO2Convolution(nn.Module):
@@ -123,5 +123,3 @@ def so2_convolution(
     # [y_-; y_+] = [[W1, -W2], [W2, W1]] [x_-; x_+], i.e. (W1 + iW2)(x_- + ix_+).
     ys = [y0[gates:]] + [w @ xm for xm, w in zip(xs[1:], maps.blocks, strict=True)]
     return y0[:gates], torch.cat(ys, 0).view(-1, C, E)
-
-

@@ -43,8 +43,11 @@ def _cpu_tag() -> str:
     """A short hash of the CPU's instruction-set flags, so that a shared cache never hands
     a build tuned for one CPU to another."""
     try:
-        flags = next(line for line in Path("/proc/cpuinfo").read_text().splitlines()
-                     if line.startswith("flags"))
+        flags = next(
+            line
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("flags")
+        )
     except (OSError, StopIteration):
         flags = "unknown"
     return hashlib.sha1(flags.encode()).hexdigest()[:8]
@@ -76,19 +79,30 @@ def kernel() -> ModuleType | None:
         build.mkdir(parents=True, exist_ok=True)
         clear_stale_lock(build)
         if not any(build.glob("*.so")):  # the first use on this machine: say why it waits
-            print("riemann: building the fused so2 kernel for this CPU (once, about 40 s)",
-                  file=sys.stderr, flush=True)
+            print(
+                "riemann: building the fused so2 kernel for this CPU (once, about 40 s)",
+                file=sys.stderr,
+                flush=True,
+            )
         return cpp_extension.load(
             name=name,
             sources=[str(SOURCE)],
             build_directory=str(build),
-            extra_cflags=["-O3", "-march=native", "-mprefer-vector-width=512",
-                          "-ffp-contract=fast", "-fopenmp"],
+            extra_cflags=[
+                "-O3",
+                "-march=native",
+                "-mprefer-vector-width=512",
+                "-ffp-contract=fast",
+                "-fopenmp",
+            ],
             extra_ldflags=["-fopenmp"],
         )
     except (OSError, RuntimeError, ImportError) as error:  # no compiler, ninja or headers
-        warnings.warn(f"riemann: the fused SO(2) kernel could not be built ({error}); "
-                      "inference uses the PyTorch path", stacklevel=2)
+        warnings.warn(
+            f"riemann: the fused SO(2) kernel could not be built ({error}); "
+            "inference uses the PyTorch path",
+            stacklevel=2,
+        )
         return None
 
 
@@ -121,9 +135,27 @@ def so2_attention(
     conv, sizes = layer.conv, layer.sizes
     lmax = layer.hidden.lmax
     radial = [t.contiguous() for t in conv.radial_weights()]
-    return tuple(module.so2_attention(
-        x, q, edges.ptr, edges.src, edges.vec, edges.emb, edges.envelope, radial,
-        conv.radial_index, conv.w0.contiguous(), list(conv.blocks()), layer.partner,
-        layer.order, *_sparse_j(lmax, x.dtype), sizes.channels, sizes.heads, sizes.gates,
-        lmax, sizes.l_in, sizes.logit_scale,
-    ))
+    return tuple(
+        module.so2_attention(
+            x,
+            q,
+            edges.ptr,
+            edges.src,
+            edges.vec,
+            edges.emb,
+            edges.envelope,
+            radial,
+            conv.radial_index,
+            conv.w0.contiguous(),
+            list(conv.blocks()),
+            layer.partner,
+            layer.order,
+            *_sparse_j(lmax, x.dtype),
+            sizes.channels,
+            sizes.heads,
+            sizes.gates,
+            lmax,
+            sizes.l_in,
+            sizes.logit_scale,
+        )
+    )

@@ -58,8 +58,14 @@ class AttentionSizes:
 
 
 def edge_attention(
-    x: torch.Tensor, q: torch.Tensor, src: torch.Tensor, frames: EdgeFrames,
-    emb: torch.Tensor, envelope: torch.Tensor, maps: ConvMaps, sizes: AttentionSizes,
+    x: torch.Tensor,
+    q: torch.Tensor,
+    src: torch.Tensor,
+    frames: EdgeFrames,
+    emb: torch.Tensor,
+    envelope: torch.Tensor,
+    maps: ConvMaps,
+    sizes: AttentionSizes,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The per-edge work of one layer for a run of ``n`` destination nodes, ``k`` slots each.
 
@@ -85,7 +91,11 @@ def edge_attention(
 
 
 def _attend_run(
-    attend: Callable, run: Run, sizes: AttentionSizes, x: torch.Tensor, q: torch.Tensor,
+    attend: Callable,
+    run: Run,
+    sizes: AttentionSizes,
+    x: torch.Tensor,
+    q: torch.Tensor,
     *weights: torch.Tensor,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``attend`` (eager or compiled :func:`edge_attention`) on one run, with the tensors
@@ -93,8 +103,7 @@ def _attend_run(
     it is the variant that keeps no per-edge intermediate: on torch 2.13 the paper preset's
     phi held 0.6 GB after its forward this way, 3.0 GB with the non-reentrant variant and
     6.1 GB without checkpointing (resident memory)."""
-    return attend(x, q, run.src, run.frames, run.emb, run.envelope, ConvMaps.unflat(weights),
-                  sizes)
+    return attend(x, q, run.src, run.frames, run.emb, run.envelope, ConvMaps.unflat(weights), sizes)
 
 
 @cache
@@ -137,7 +146,11 @@ class SO2AttentionLayer(nn.Module):
         self.norm = EquivariantRMSNorm(self.irreps_pre_gate)
         self.residual = irreps_node == self.hidden
         self.sizes = AttentionSizes(
-            C, self.heads, self.num_gates, self.l_in, self.conv.chunks,
+            C,
+            self.heads,
+            self.num_gates,
+            self.l_in,
+            self.conv.chunks,
             1 / math.sqrt(self.hidden.dim / self.heads),  # logit scale, as per_head_dot
         )
         self.register_buffer("to_coefficients", coefficient_index(C, lmax), persistent=False)
@@ -145,8 +158,9 @@ class SO2AttentionLayer(nn.Module):
             "from_coefficients", torch.argsort(coefficient_index(C, lmax)), persistent=False
         )
         self.register_buffer("partner", frame_constants(lmax)[1], persistent=False)
-        self.register_buffer("order", torch.tensor([m for _, m in order_major_layout(lmax)]),
-                             persistent=False)
+        self.register_buffer(
+            "order", torch.tensor([m for _, m in order_major_layout(lmax)]), persistent=False
+        )
 
     def attend_in_runs(
         self, x: torch.Tensor, q: torch.Tensor, nbrs: Neighbourhood, execution: Execution
@@ -165,14 +179,17 @@ class SO2AttentionLayer(nn.Module):
         for run in nbrs.runs:
             q_run = q.index_select(1, run.nodes)
             if recompute:  # every tensor that needs a gradient is a direct argument
-                total, gates = checkpoint(_attend_run, attend, run, self.sizes, x, q_run,
-                                          *maps.flat(), use_reentrant=True)
+                total, gates = checkpoint(
+                    _attend_run, attend, run, self.sizes, x, q_run, *maps.flat(), use_reentrant=True
+                )
             else:
                 total, gates = _attend_run(attend, run, self.sizes, x, q_run, *maps.flat())
             totals.append(total)
             gate_totals.append(gates)
-        return (torch.cat(totals, 1).index_select(1, nbrs.position),
-                torch.cat(gate_totals, 1).index_select(1, nbrs.position))
+        return (
+            torch.cat(totals, 1).index_select(1, nbrs.position),
+            torch.cat(gate_totals, 1).index_select(1, nbrs.position),
+        )
 
     def attend_fused(
         self, x: torch.Tensor, q: torch.Tensor, edges: EdgeBlocks
@@ -205,6 +222,7 @@ class SO2Backbone(LayerStack):
     """Stack of :class:`SO2AttentionLayer` with a linear read-out to ``irreps_out``."""
 
     layer_type = SO2AttentionLayer
+
     def __init__(self, irreps_in, irreps_out, config: BackboneConfig):
         super().__init__(irreps_in, irreps_out, config)
         self.execution = Execution()  # set_execution
@@ -225,8 +243,6 @@ class SO2Backbone(LayerStack):
         for layer in self.layers:
             h = layer(h, nbrs, run)
         return self.readout(h)
-
-
 
 
 def set_execution(module: nn.Module, **changes) -> None:

@@ -97,10 +97,17 @@ def build_neighbourhood(
     frames = EdgeFrames.from_vectors(vec, max_degree)
     lengths = [size * k for k in widths]
     return Neighbourhood(
-        [Run(nodes, src[nodes, :k].flatten(), f, e, v.view(size, k))
-         for nodes, k, f, e, v in zip(runs, widths, frames.split(lengths),
-                                      emb.split(lengths), envelope.split(lengths),
-                                      strict=True)],
+        [
+            Run(nodes, src[nodes, :k].flatten(), f, e, v.view(size, k))
+            for nodes, k, f, e, v in zip(
+                runs,
+                widths,
+                frames.split(lengths),
+                emb.split(lengths),
+                envelope.split(lengths),
+                strict=True,
+            )
+        ],
         torch.argsort(order)[:N],
     )
 
@@ -127,8 +134,9 @@ def build_edge_blocks(graph: Graph, radial_embedding: RadialEmbedding) -> EdgeBl
     def by_block(t: torch.Tensor) -> torch.Tensor:  # (rows, slots) -> (blocks, rows, LANES)
         return t.reshape(-1, count, lanes).transpose(0, 1).contiguous()
 
-    return EdgeBlocks(ptr, src.view(count, lanes), by_block(vec.T), by_block(emb.T),
-                      envelope.view(count, lanes))
+    return EdgeBlocks(
+        ptr, src.view(count, lanes), by_block(vec.T), by_block(emb.T), envelope.view(count, lanes)
+    )
 
 
 def _slot_geometry(
@@ -141,5 +149,3 @@ def _slot_geometry(
     vec = torch.cat([graph.vec, empty])[edge_of_slot]  # slot -1: the last row
     emb, envelope = radial_embedding(vec.norm(dim=-1))
     return vec, emb, envelope * (edge_of_slot >= 0)
-
-
