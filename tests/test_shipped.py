@@ -1,0 +1,67 @@
+"""The trained checkpoints shipped in results/checkpoints/ load, act, and (slow) reproduce
+their Table 1 row through the public API alone, on seeds that are in no table."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from riemann import RiEMannPolicy
+from riemann.metrics import wilson_interval
+from riemann.rollout import evaluate_in_physics
+from riemann.sim import STAGES, TASKS, make
+
+RESULTS = Path(__file__).resolve().parent.parent / "results"
+UNSEEN_SEED = 300_000  # the tables use 100 000 on; demonstrations 0 to 99 999
+
+
+def shipped(task: str, stage: str) -> Path:
+    return RESULTS / "checkpoints" / task / f"{stage}.ckpt"
+
+
+@pytest.mark.parametrize(("task", "stage"), [(t, s) for t in TASKS for s in STAGES[t]])
+def test_every_stage_ships_a_checkpoint_that_loads_and_predicts(task, stage):
+    policy = RiEMannPolicy.load(shipped(task, stage))
+    rng = np.random.default_rng(0)
+    out = policy.predict(rng.uniform(-0.3, 0.3, (2000, 3)), rng.random((2000, 3)))
+    R = out["pose"][:3, :3]
+    assert np.allclose(R.T @ R, np.eye(3), atol=1e-5) and np.linalg.det(R) > 0
+    assert (out["direction"] is not None) == (stage == "turn")
+
+
+def test_a_shipped_checkpoint_acts_in_physics(tmp_path):
+    report = evaluate_in_physics("mug_on_rack", {"pick": shipped("mug_on_rack", "pick")},
+                                 ["T"], 2, seed=UNSEEN_SEED, out=tmp_path)
+    pick = report["settings"]["T"]["stages"]["pick"]
+    assert pick["acted_by"] == "network" and pick["reached"] == 2
+    assert pick["geodesic"]["mean"] < PICK_GEODESIC_LIMIT
+
+
+def run_public_api(task: str, setting: str, seed: int) -> bool:
+    """One episode with nothing but RiEMannPolicy.load, riemann.sim.make and execute."""
+    policies = {s: RiEMannPolicy.load(shipped(task, s)) for s in STAGES[task]}
+    env = make(task, setting, seed)
+    for stage in env.stages:
+        policy = policies[stage]
+        out = policy.predict(*env.observe())
+        direction = out["direction"]
+        if stage == "turn":
+            def direction(xyz, rgb, policy=policy):  # re-predicted at every control step
+                return policy.predict(xyz, rgb)["direction"]
+        if not env.execute(stage, out["pose"], direction)["success"]:
+            return False
+    return True
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", TASKS)
+def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task):
+    table = json.loads((RESULTS / "eval" / task / "evaluation.json").read_text())["settings"]["T"]
+    wins = sum(run_public_api(task, "T", UNSEEN_SEED + k) for k in range(20))
+    lo, hi = wilson_interval(wins, 20)
+    # The two 20-episode rates are draws of one policy's success rate: their 95 % intervals
+    # overlap unless something differs between the API and the evaluation.
+    assert lo <= table["wilson95"][1] and table["wilson95"][0] <= hi, (wins, table)
