@@ -15,12 +15,37 @@ if TYPE_CHECKING:
     from riemann.config import PreprocessConfig
 
 
+def in_cube(xyz: np.ndarray, center=(0.0, 0.0, 0.0), side: float = 2.0) -> np.ndarray:
+    """Whether each point lies in the axis-aligned cube of side ``side`` around ``center``."""
+    return np.all(np.abs(xyz - np.asarray(center, dtype=xyz.dtype)) <= side / 2, axis=1)
+
+
 def crop_to_cube(
     xyz: np.ndarray, rgb: np.ndarray, center=(0.0, 0.0, 0.0), side: float = 2.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Keep the points inside the axis-aligned cube of side ``side`` centred on ``center``."""
-    keep = np.all(np.abs(xyz - np.asarray(center, dtype=xyz.dtype)) <= side / 2, axis=1)
+    keep = in_cube(xyz, center, side)
     return xyz[keep], rgb[keep]
+
+
+def voxel_cells(xyz: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The occupied cells of a cubic voxel grid: (first point of each cell, cell of each
+    point, points per cell), cells in a deterministic order."""
+    if voxel_size <= 0:
+        raise ValueError(f"voxel_size must be positive, got {voxel_size}")
+    keys = np.floor(xyz / voxel_size).astype(np.int64)
+    _, first, inverse, counts = np.unique(
+        keys, axis=0, return_index=True, return_inverse=True, return_counts=True
+    )
+    return first, inverse.reshape(-1), counts
+
+
+def voxel_first_indices(xyz: np.ndarray, voxel_size: float) -> np.ndarray:
+    """Sorted indices of the first point in each occupied voxel (keeps points exact, as the
+    simulator's cameras need to keep each point's actor id)."""
+    if len(xyz) == 0:
+        return np.arange(0)
+    return np.sort(voxel_cells(xyz, voxel_size)[0])
 
 
 def voxel_downsample(
@@ -31,9 +56,7 @@ def voxel_downsample(
         raise ValueError(f"voxel_size must be positive, got {voxel_size}")
     if len(xyz) == 0:
         return xyz, rgb
-    keys = np.floor(xyz / voxel_size).astype(np.int64)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
+    _, inverse, counts = voxel_cells(xyz, voxel_size)
     out_xyz = np.zeros((len(counts), 3), dtype=np.float64)
     out_rgb = np.zeros((len(counts), 3), dtype=np.float64)
     np.add.at(out_xyz, inverse, xyz)

@@ -31,10 +31,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 import sapien
 from scipy.spatial import cKDTree
 
+from riemann.data.pointcloud import in_cube, voxel_first_indices
+from riemann.data.sampling import farthest_point_indices
 from riemann.sim.builder import to_sapien
 from riemann.sim.robot import robot_surface
 from riemann.sim.table import on_table
@@ -129,27 +130,17 @@ class CameraRig:
 
 def _voxel_first(cloud: Cloud, voxel: float) -> Cloud:
     """Keep the first point of every occupied voxel (keeps ids exact, deterministic)."""
-    keys = np.floor(cloud.xyz / voxel).astype(np.int64)
-    keys -= keys.min(axis=0)
-    dims = keys.max(axis=0) + 1
-    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
-    _, first = np.unique(flat, return_index=True)
-    first.sort()
-    return Cloud(cloud.xyz[first], cloud.rgb[first], cloud.ids[first])
+    return _take(cloud, voxel_first_indices(cloud.xyz, voxel))
 
 
 def _fps(cloud: Cloud, k: int) -> Cloud:
     """Farthest-point sample ``k`` points (all when there are no more), open3d's FPS."""
-    if len(cloud.xyz) <= k:
-        return cloud
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud.xyz.astype(np.float64)))
-    sampled = np.asarray(pcd.farthest_point_down_sample(k).points)
-    _, idx = cKDTree(cloud.xyz).query(sampled)
-    return Cloud(cloud.xyz[idx], cloud.rgb[idx], cloud.ids[idx])
+    return _take(cloud, farthest_point_indices(cloud.xyz, k))
 
 
-def _take(cloud: Cloud, mask: np.ndarray) -> Cloud:
-    return Cloud(cloud.xyz[mask], cloud.rgb[mask], cloud.ids[mask])
+def _take(cloud: Cloud, index: np.ndarray) -> Cloud:
+    """The points at ``index`` (a boolean mask or indices), with their colours and ids."""
+    return Cloud(cloud.xyz[index], cloud.rgb[index], cloud.ids[index])
 
 
 def _concat(clouds: list[Cloud]) -> Cloud:
@@ -178,8 +169,7 @@ def downsample(
     the remainder by one plain FPS. A group with fewer voxels than its share passes the
     unused points on to the rest. No renderer segmentation is used.
     """
-    keep = np.all(np.abs(cloud.xyz - np.asarray(CROP_CENTER)) <= CROP_SIDE / 2, axis=1)
-    cropped = _take(cloud, keep)
+    cropped = _take(cloud, in_cube(cloud.xyz, CROP_CENTER, CROP_SIDE))
     if table_share is None:
         return _fps(_voxel_first(cropped, VOXEL), n_points)
     on_tab = on_table(cropped.xyz)
