@@ -28,6 +28,16 @@ class RecordDemos(L.Callback):
         }
 
 
+def best_checkpoint(trainer: L.Trainer) -> Path | None:
+    """The best checkpoint by a monitored metric, else the last one written."""
+    callbacks = trainer.checkpoint_callbacks
+    for callback in sorted(callbacks, key=lambda c: c.monitor is None):
+        path = callback.best_model_path if callback.monitor else callback.last_model_path
+        if path and Path(path).is_file():
+            return Path(path)
+    return None
+
+
 class HeldOutSummary(L.Callback):
     """When training ends, score the best checkpoint on held-out demonstrations of each of
     ``settings`` (``episodes`` each, demo seeds from ``seed``; simulated and cached under
@@ -54,12 +64,8 @@ class HeldOutSummary(L.Callback):
 
         dm = trainer.datamodule
         h = dm.hparams
-        ckpt = Path(
-            trainer.checkpoint_callback.best_model_path
-            or trainer.checkpoint_callback.last_model_path
-            or ""
-        )
-        if not ckpt.is_file():
+        ckpt = best_checkpoint(trainer)
+        if ckpt is None:
             return
         policy = RiEMannPolicy.load(ckpt)
         lines = [f"\nbest checkpoint: {ckpt}"]

@@ -122,3 +122,20 @@ def test_load_rejects_a_foreign_checkpoint(tmp_path):
     torch.save({"state_dict": {}}, path)
     with pytest.raises(ValueError, match="not a RiEMann training checkpoint"):
         RiEMannPolicy.load(path)
+
+
+def test_the_summary_reads_the_monitored_checkpoint_not_the_last(tmp_path):
+    from types import SimpleNamespace
+
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    from riemann.callbacks import best_checkpoint
+
+    last, best = ModelCheckpoint(filename="last"), ModelCheckpoint(monitor="val/geodesic")
+    last.last_model_path, best.best_model_path = str(tmp_path / "l.ckpt"), str(tmp_path / "b.ckpt")
+    trainer = SimpleNamespace(checkpoint_callbacks=[last, best])
+    assert best_checkpoint(trainer) is None  # neither file exists yet
+    (tmp_path / "l.ckpt").touch()
+    assert best_checkpoint(trainer) == tmp_path / "l.ckpt"
+    (tmp_path / "b.ckpt").touch()
+    assert best_checkpoint(trainer) == tmp_path / "b.ckpt"
