@@ -16,6 +16,7 @@ from riemann.sim import STAGES, TASKS, make
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
 UNSEEN_SEED = 300_000  # the tables use 100 000 on; demonstrations 0 to 99 999
+PICK_GEODESIC_LIMIT = 0.4  # the shipped pick: 0.125 on its 5 validation demos
 
 
 def shipped(task: str, stage: str) -> Path:
@@ -33,8 +34,14 @@ def test_every_stage_ships_a_checkpoint_that_loads_and_predicts(task, stage):
 
 
 def test_a_shipped_checkpoint_acts_in_physics(tmp_path):
-    report = evaluate_in_physics("mug_on_rack", {"pick": shipped("mug_on_rack", "pick")},
-                                 ["T"], 2, seed=UNSEEN_SEED, out=tmp_path)
+    report = evaluate_in_physics(
+        "mug_on_rack",
+        {"pick": shipped("mug_on_rack", "pick")},
+        ["T"],
+        2,
+        seed=UNSEEN_SEED,
+        out=tmp_path,
+    )
     pick = report["settings"]["T"]["stages"]["pick"]
     assert pick["acted_by"] == "network" and pick["reached"] == 2
     assert pick["geodesic"]["mean"] < PICK_GEODESIC_LIMIT
@@ -49,8 +56,10 @@ def run_public_api(task: str, setting: str, seed: int) -> bool:
         out = policy.predict(*env.observe())
         direction = out["direction"]
         if stage == "turn":
+
             def direction(xyz, rgb, policy=policy):  # re-predicted at every control step
                 return policy.predict(xyz, rgb)["direction"]
+
         if not env.execute(stage, out["pose"], direction)["success"]:
             return False
     return True
