@@ -195,7 +195,8 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
         "train min (ours)",
         "task's evaluation min (ours)",
     ]
-    rows1, rows2, rows3 = [], [], []
+    t1b = ["task", "stage", *SETTINGS]
+    rows1, rows1b, rows2, rows3 = [], [], [], []
     for task, rep in reports.items():
         cells = []
         for s in SETTINGS:
@@ -219,6 +220,9 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
                 )
                 cells += [ours, f"{paper.GEODESIC[task][s]:.3f}"]
             rows2.append([task, stage, *cells])
+            rows1b.append(
+                [task, stage, *(_stage_success(rep["settings"].get(s), stage) for s in SETTINGS)]
+            )
             record = shipped_checkpoint(task, stage, results).with_suffix(".json")
             train = json.loads(record.read_text()) if record.exists() else {}
             predict = [
@@ -241,13 +245,23 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
             )
     return {
         "table1_success": (t1, rows1),
+        "table1b_stage_success": (t1b, rows1b),
         "table2_geodesic": (t2, rows2),
         "table3_cost": (t3, rows3),
     }
 
 
+def _stage_success(setting: dict | None, stage: str) -> str:
+    """``succeeded/reached`` of one stage: where a task fails, which stage it fails in."""
+    if setting is None or not setting["stages"][stage]["reached"]:
+        return "-"
+    g = setting["stages"][stage]
+    return f"{g['succeeded']}/{g['reached']}"
+
+
 TABLE_TITLES = {
     "table1_success": "Table 1: success rate in physics (RiEMann, every stage by the policy)",
+    "table1b_stage_success": "Table 1b: each stage's successes over the episodes that reached it",
     "table2_geodesic": "Table 2: SE(3) geodesic distance to the expert's target, per stage",
     "table3_cost": "Table 3: cost (predict time on this 2-core CPU, training memory)",
 }
@@ -287,6 +301,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, help="test episodes per setting (preset: 20)")
     ap.add_argument("--retrain", action="store_true", help="train even if a checkpoint is shipped")
     ap.add_argument(
+        "--tables-only", action="store_true", help="rewrite results/tables/ from results/eval/"
+    )
+    ap.add_argument(
         "--fit-arg",
         action="append",
         default=[],
@@ -295,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     tasks = TASKS if args.task == "all" else (args.task,)
-    for task in tasks:
+    for task in () if args.tables_only else tasks:
         t0 = time.perf_counter()
         preset = TaskPreset.load(task)
         reproduce_task(

@@ -69,11 +69,13 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
         shipped_checkpoint("mug_on_rack", "pick", tmp_path).with_suffix(".json"),
         {"recipe": "conf/recipe/sim_pick.yaml", "peak_rss_gb": 1.5, "train_s": 300.0},
     )
-    t1, t2, t3 = (p.read_text() for p in write_tables(tmp_path))
+    t1, t1b, t2, t3 = (p.read_text() for p in write_tables(tmp_path))
     # T: 1 of 2, Wilson [0.09, 0.91]; NP: 2 of 2, [0.34, 1.00]; paper 1.00 and 0.95.
     assert "| mug_on_rack | 0.50 [0.09, 0.91] | 1.00 | - | 0.90 | 1.00 [0.34, 1.00] | 0.95 |" in t1
     # pick D_geo: T mean 0.2 (median 0.2), NP 0.3 (0.3); place acted by the expert: "-".
     assert "| mug_on_rack | pick | 0.200 (0.200) | 0.053 | - | 0.066 | 0.300 (0.300) |" in t2
     assert "| mug_on_rack | place | - | 0.053 |" in t2
+    assert "| mug_on_rack | pick | 1/2 | - | 2/2 | - | - |" in t1b  # T: 1 of 2 picks held
+    assert "| mug_on_rack | place | 1/1 | - | 2/2 | - | - |" in t1b
     assert f"| mug_on_rack | pick | sim_pick | 0.050 | {paper.PREDICT_SECONDS:.2f} | 1.50 |" in t3
     assert (tmp_path / "tables" / "table1_success.csv").exists()
