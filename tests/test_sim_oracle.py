@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from riemann.sim import SETTINGS, TASKS, TEST_SEED_START, make
-from riemann.sim.oracle import run_episode
+from riemann.sim.runner import Expert, PerturbedExpert, run_episode
 
 SEEDS = range(TEST_SEED_START, TEST_SEED_START + 20)
 
@@ -16,9 +16,12 @@ SEEDS = range(TEST_SEED_START, TEST_SEED_START + 20)
 @pytest.mark.parametrize("setting", SETTINGS)
 @pytest.mark.parametrize("task", TASKS)
 def test_expert_succeeds_in_19_of_20_episodes(task, setting):
-    results = [run_episode(make(task, setting, seed)) for seed in SEEDS]
-    wins = sum(r["success"] for r in results)
-    assert wins >= 19, [r["reason"] for r in results if not r["success"]]
+    results = []
+    for seed in SEEDS:
+        env = make(task, setting, seed)
+        results.append(run_episode(env, Expert(env)))
+    wins = sum(r.success for r in results)
+    assert wins >= 19, [r.reason for r in results if not r.success]
 
 
 @pytest.mark.slow
@@ -26,5 +29,8 @@ def test_expert_succeeds_in_19_of_20_episodes(task, setting):
 @pytest.mark.parametrize("task", TASKS)
 def test_perturbed_actions_mostly_fail(task, kind):
     rng = np.random.default_rng([TASKS.index(task), len(kind), len("all")])  # as the oracle
-    fails = sum(not run_episode(make(task, "T", s), "all", kind, rng)["success"] for s in SEEDS)
+    fails = 0
+    for seed in SEEDS:
+        env = make(task, "T", seed)
+        fails += not run_episode(env, PerturbedExpert(env, "all", kind, rng)).success
     assert fails > len(SEEDS) / 2

@@ -128,6 +128,7 @@ def _compiled_outputs(net, pos, feats, monkeypatch, backend):
         "compiled_edge_attention",
         lambda: torch.compile(so2.edge_attention, backend=backend),
     )
+    set_execution(net, fused=False)  # compile acts on the PyTorch path, also without gradients
     eager = net(pos, feats)
     set_execution(net, compiled=True)
     return eager, net(pos, feats)
