@@ -1,7 +1,26 @@
-"""RiEMann: SE(3)-equivariant robot manipulation from scene point clouds (CoRL 2024)."""
+"""RiEMann: SE(3)-equivariant robot manipulation from scene point clouds (CoRL 2024).
 
-from riemann import geometry
-from riemann.config import PolicyConfig
-from riemann.model import PolicyOutput, RiEMannPolicy
+The policy's names load on first use, so that the data layer (``riemann.data``) and the
+simulator (``riemann.sim``) import without the network package.
+"""
 
-__all__ = ["PolicyConfig", "PolicyOutput", "RiEMannPolicy", "geometry"]
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_LAZY = {
+    "PolicyConfig": "riemann.config",
+    "PolicyOutput": "riemann.model",
+    "RiEMannPolicy": "riemann.model",
+    "geometry": "riemann.geometry",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module 'riemann' has no attribute {name!r}")
+    module = importlib.import_module(_LAZY[name])
+    return module if name == "geometry" else getattr(module, name)

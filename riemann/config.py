@@ -16,20 +16,11 @@ from typing import Any
 
 import yaml
 
+from riemann.data.pointcloud import PreprocessConfig
 from riemann.nn.backbone import BackboneConfig
 
 ORIENTATION_ROIS = ("saliency", "translation")
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-
-
-@dataclass(frozen=True)
-class PreprocessConfig:
-    """What :meth:`RiEMannPolicy.predict` does to a raw scene before the network sees it."""
-
-    crop_center: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    crop_side: float | None = 2.0  # cube side in metres; None keeps everything
-    voxel_size: float | None = None  # metres; None skips the voxel grid
-    max_points: int | None = None  # farthest-point budget; None keeps every point
 
 
 @dataclass(frozen=True)

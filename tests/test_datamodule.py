@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from riemann.config import PreprocessConfig
 from riemann.data.augment import ColorAugmentation
 from riemann.data.datamodule import DemoDataset
-from riemann.data.pointcloud import preprocess_cloud
+from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.synthetic import synthetic_demo
 
 BUDGET = PreprocessConfig(max_points=128)
@@ -37,3 +36,16 @@ def test_augmentation_draws_new_samples_of_the_same_surfaces():
     assert all(tuple(p) in stored for p in a.tolist() + b.tolist())
     shared = len({tuple(p) for p in a.tolist()} & {tuple(p) for p in b.tolist()})
     assert shared < 0.9 * len(a), "two draws gave (almost) the same points"
+
+
+def test_the_data_layer_and_the_simulator_import_without_the_network_package():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, riemann.data.datamodule, riemann.sim, riemann.demos\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('riemann.nn', 'e3nn', "
+        "'riemann.model'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

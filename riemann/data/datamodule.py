@@ -12,10 +12,9 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from riemann.config import PreprocessConfig
 from riemann.data.augment import ColorAugmentation
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
-from riemann.data.pointcloud import preprocess_cloud
+from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.sampling import farthest_point_sample
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
 

@@ -5,14 +5,22 @@ All functions take and return numpy arrays: ``xyz`` (N, 3) float, ``rgb`` (N, 3)
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
 
 import numpy as np
 
 from riemann.data.sampling import farthest_point_sample
 
-if TYPE_CHECKING:
-    from riemann.config import PreprocessConfig
+
+@dataclass(frozen=True)
+class PreprocessConfig:
+    """What :func:`preprocess_cloud` does to a raw scene before a network sees it, in
+    training (the DataModule) and at inference (``RiEMannPolicy.predict``)."""
+
+    crop_center: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    crop_side: float | None = 2.0  # cube side in metres; None keeps everything
+    voxel_size: float | None = None  # metres; None skips the voxel grid
+    max_points: int | None = None  # farthest-point budget; None keeps every point
 
 
 def in_cube(xyz: np.ndarray, center=(0.0, 0.0, 0.0), side: float = 2.0) -> np.ndarray:
