@@ -38,11 +38,12 @@ def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], n
     """Where a prediction goes wrong: each stage's error, alone and given true inputs,
     and the predicted pose (4x4, what :meth:`RiEMannPolicy.predict` returns).
 
-    ``saliency_error`` (phi's point, metres); ``translation_error`` and
+    ``saliency_error`` (phi's point, metres, from the point it aims at: the target or,
+    with ``anchor: true``, the anchor); ``translation_error`` and
     ``rotation_error_deg`` of the whole policy; ``translation_error_true_roi`` (psi1 on
-    the ROI around the true point) and ``rotation_error_deg_true_pool`` (psi2 pooled at
-    the true point): the gap between a stage's error and its given-true-input error is
-    what the stage before it costs.
+    the ROI around the true point, the anchor for ``anchor: true``) and
+    ``rotation_error_deg_true_pool`` (psi2 pooled at the true point): the gap between a
+    stage's error and its given-true-input error is what the stage before it costs.
     """
     xyz, rgb = policy.preprocess(demo.xyz, demo.rgb)
     param = next(policy.parameters())
@@ -50,21 +51,22 @@ def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], n
     cloud = ([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
     target = torch.as_tensor(demo.pose, **to)[None]
     t = target[:, :3, 3]
+    ref = policy.reference_point(cloud[0], t)  # the target, or with anchor: true the anchor
     with torch.no_grad():
         full = policy(*cloud)
-        true_roi = policy(*cloud, roi_center=t)
-        true_pool = policy(*cloud, roi_center=t, orientation_center=t, pool_center=t)
+        true_roi = policy(*cloud, roi_center=ref)
+        true_pool = policy(*cloud, roi_center=ref, orientation_center=ref, pool_center=ref)
 
     def degrees(out) -> float:
         return float(rotation_angle(target[0, :3, :3], out.rotation[0])) * 180 / np.pi
 
-    def metres(point: torch.Tensor) -> float:
-        return float((point[0] - t[0]).norm())
+    def metres(point: torch.Tensor, true: torch.Tensor = t) -> float:
+        return float((point[0] - true[0]).norm())
 
     pose = full.pose[0].double().cpu().numpy()
     return {
         "geodesic": float(geodesic_distance(demo.pose, pose)),
-        "saliency_error": metres(full.saliency_point),
+        "saliency_error": metres(full.saliency_point, ref),
         "translation_error": metres(full.translation),
         "rotation_error_deg": degrees(full),
         "translation_error_true_roi": metres(true_roi.translation),

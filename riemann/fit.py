@@ -24,6 +24,7 @@ from riemann.config import CONF_DIR, PolicyConfig
 from riemann.data.datamodule import RiEMannDataModule
 from riemann.module import RiEMannModule
 
+DEFAULT_ROOT = "outputs/fit"  # where outputs go without --trainer.default_root_dir
 # The trainer, then the embedded default's recipe; a --config given by the user goes on top.
 DEFAULT_CONFIGS = (CONF_DIR / "fit.yaml", CONF_DIR / "recipe" / "sim_pick.yaml")
 
@@ -48,14 +49,14 @@ class RiEMannCLI(LightningCLI):
     def instantiate_trainer(self, **kwargs):
         trainer = self._get(self.config_init, "trainer", default={})
         if trainer.get("logger") in (None, True):
-            kwargs["logger"] = default_loggers(trainer.get("default_root_dir") or "outputs/fit")
+            kwargs["logger"] = default_loggers(trainer.get("default_root_dir") or DEFAULT_ROOT)
         return super().instantiate_trainer(**kwargs)
 
 
 def root_outputs_at(trainer) -> None:
     """Point checkpoint callbacks without a ``dirpath`` at ``<default_root_dir>/checkpoints``
     (``trainer``: the parsed trainer section)."""
-    root = trainer.default_root_dir or "outputs/fit"
+    root = trainer.default_root_dir or DEFAULT_ROOT
     callbacks = trainer.callbacks if isinstance(trainer.callbacks, list) else []
     for callback in callbacks:
         if callback.class_path.endswith("ModelCheckpoint") and not callback.init_args.dirpath:

@@ -145,17 +145,29 @@ class RiEMannPolicy(nn.Module):
     def load(cls, checkpoint_path: str | Path, map_location: str = "cpu") -> RiEMannPolicy:
         """A trained policy from a training checkpoint (it carries its own configuration)."""
         ckpt = torch.load(checkpoint_path, map_location=map_location, weights_only=True)
+        return cls.from_checkpoint(ckpt, str(checkpoint_path))
+
+    @classmethod
+    def from_checkpoint(cls, ckpt: dict[str, Any], source: str = "checkpoint") -> RiEMannPolicy:
+        """A trained policy from a loaded checkpoint dict; errors name ``source``."""
         try:
-            config = PolicyConfig.from_dict(ckpt["policy_config"], source=str(checkpoint_path))
+            config = PolicyConfig.from_dict(ckpt["policy_config"], source=source)
             state = ckpt["state_dict"]
-        except KeyError as e:
-            raise ValueError(f"{checkpoint_path}: not a RiEMann training checkpoint ({e})") from e
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"{source}: not a RiEMann training checkpoint ({e})") from e
         policy = cls(config)
         prefix = "policy."
         policy.load_state_dict(
             {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
         )
         return policy.eval()
+
+    def reference_point(self, xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
+        """(B, 3) the true point phi and psi1 aim at for targets ``target`` (B, 3): the
+        target itself, or with ``anchor: true`` each cloud's point nearest it."""
+        if not self.config.anchor:
+            return target
+        return nearest_points(xyz, target.to(xyz[0].dtype)).to(target.dtype)
 
     # ------------------------------------------------------------------ inference
     def forward(

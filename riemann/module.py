@@ -11,7 +11,7 @@ import torch
 
 from riemann.config import PolicyConfig
 from riemann.geometry import geodesic_distance, rotation_angle
-from riemann.model import PolicyOutput, RiEMannPolicy, nearest_points, policy_loss
+from riemann.model import PolicyOutput, RiEMannPolicy, policy_loss
 
 
 def _plain(value: Any) -> Any:
@@ -81,17 +81,14 @@ class RiEMannModule(L.LightningModule):
             items = [dataset[i] for i in range(len(dataset))]
             pose = torch.stack([it["pose"] for it in items])
             R, t = pose[:, :3, :3], pose[:, :3, 3]
-            a = nearest_points([it["xyz"].to(t.dtype) for it in items], t)
+            a = self.policy.reference_point([it["xyz"].to(t.dtype) for it in items], t)
             offset = (R.transpose(-1, -2) @ (t - a)[..., None])[..., 0].mean(0)
             self.policy.anchor_offset.copy_(offset)
 
     def reference_point(self, batch: dict[str, Any]) -> torch.Tensor:
         """(B, 3) the ground-truth centre and label of phi and psi1: the target's
         translation, or with ``anchor: true`` each cloud's point nearest it."""
-        target = batch["pose"][:, :3, 3]
-        if not self.policy.config.anchor:
-            return target
-        return nearest_points(batch["xyz"], target.to(batch["xyz"][0].dtype)).to(target.dtype)
+        return self.policy.reference_point(batch["xyz"], batch["pose"][:, :3, 3])
 
     def forward(
         self,

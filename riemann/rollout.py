@@ -12,6 +12,7 @@ same evaluation resumes where it stopped.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import time
 from collections.abc import Iterable
@@ -27,8 +28,14 @@ from riemann.files import write_json, write_text
 from riemann.metrics import count_failures, summary, wilson_interval
 from riemann.model import RiEMannPolicy
 from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
-from riemann.sim.runner import Action, ClosedLoopDirection, Expert, Observation, Policy
-from riemann.sim.runner import run_episode as run_sim_episode
+from riemann.sim.runner import (
+    Action,
+    ClosedLoopDirection,
+    Expert,
+    Observation,
+    Policy,
+    run_episode,
+)
 from riemann.sim.tasks import TASK_CLASSES
 from riemann.tables import markdown_table, write_csv
 
@@ -66,9 +73,10 @@ def load_stage_networks(task: str, checkpoints: dict[str, str | Path]) -> dict[s
             )
         if not path.is_file():
             raise CheckpointError(f"{path}: no such checkpoint file (for stage {stage!r})")
+        data = path.read_bytes()  # read once: loaded, and fingerprinted below
         try:
-            policy = RiEMannPolicy.load(path)
-            raw = torch.load(path, map_location="cpu", weights_only=True)
+            raw = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+            policy = RiEMannPolicy.from_checkpoint(raw, str(path))
         except Exception as e:  # torch raises many kinds on a file that is not a checkpoint
             raise CheckpointError(f"{path}: not a RiEMann training checkpoint ({e})") from e
         demos = raw.get("demos") or {}
@@ -83,7 +91,7 @@ def load_stage_networks(task: str, checkpoints: dict[str, str | Path]) -> dict[s
                 f"{path}: stage {stage!r} of {task} needs a policy that {need} "
                 f"(the checkpoint's config has direction: {policy.config.direction})"
             )
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        digest = hashlib.sha256(data).hexdigest()[:16]
         out[stage] = StageNetwork(policy, path, digest, demos)
     return out
 
@@ -199,7 +207,7 @@ def evaluate_in_physics(
         figure = None
         if figures is not None and k == seeds[0]:
             figure = Path(figures) / f"{task}_{setting}.png"
-        result = run_sim_episode(env, policy, _figure_recorder(policies, figure, task, setting, k))
+        result = run_episode(env, policy, _figure_recorder(policies, figure, task, setting, k))
         record = {
             "fingerprint": fingerprint,
             "setting": setting,

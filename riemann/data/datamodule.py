@@ -130,9 +130,8 @@ class RiEMannDataModule(L.LightningDataModule):
             wanted = {h.setting: h.simulated_episodes}
             if h.val_setting is not None:
                 wanted.setdefault(h.val_setting, h.val_episodes or h.simulated_episodes)
-            for setting, n in wanted.items():
-                if not any(self._directory(setting).glob("*.npz")):
-                    generate(h.task, setting, n, 0, Path(h.root))
+            for setting, n in wanted.items():  # the episodes already written are kept
+                generate(h.task, setting, n, 0, Path(h.root), skip_existing=True)
         if h.synthetic_episodes > 0 and not any(directory.glob("*.npz")):
             if h.task != TASK:
                 raise ValueError(f"synthetic demos exist for task {TASK!r} only, not {h.task!r}")
