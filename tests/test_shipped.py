@@ -71,6 +71,7 @@ def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task):
     table = json.loads((RESULTS / "eval" / task / "evaluation.json").read_text())["settings"]["T"]
     wins = sum(run_public_api(task, "T", UNSEEN_SEED + k) for k in range(20))
     lo, hi = wilson_interval(wins, 20)
+    print(f"{task} T through the public API, seeds {UNSEEN_SEED}+: {wins}/20 [{lo:.2f}, {hi:.2f}]")
     # The two 20-episode rates are draws of one policy's success rate: their 95 % intervals
     # overlap unless something differs between the API and the evaluation.
     assert lo <= table["wilson95"][1] and table["wilson95"][0] <= hi, (wins, table)
