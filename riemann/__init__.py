@@ -10,9 +10,9 @@ import importlib
 from typing import Any
 
 _LAZY = {
-    "PolicyConfig": "riemann.config",
-    "PolicyOutput": "riemann.model",
-    "RiEMannPolicy": "riemann.model",
+    "PolicyConfig": "riemann.policy",
+    "PolicyOutput": "riemann.policy",
+    "RiEMannPolicy": "riemann.policy",
     "geometry": "riemann.geometry",
 }
 

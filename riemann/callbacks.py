@@ -60,7 +60,7 @@ class HeldOutSummary(L.Callback):
             return
         from riemann.demos import generate
         from riemann.evaluate import evaluate_demos, summary_line
-        from riemann.model import RiEMannPolicy
+        from riemann.policy import RiEMannPolicy
 
         dm = trainer.datamodule
         h = dm.hparams

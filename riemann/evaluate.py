@@ -31,7 +31,7 @@ from tqdm import tqdm
 from riemann.data.demo import Demo, list_demos, read_demo
 from riemann.files import write_json
 from riemann.geometry import geodesic_distance, rotation_angle
-from riemann.model import RiEMannPolicy
+from riemann.policy import RiEMannPolicy, TeacherForcing
 
 
 def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], np.ndarray]:
@@ -54,8 +54,8 @@ def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], n
     ref = policy.reference_point(cloud[0], t)  # the target, or with anchor: true the anchor
     with torch.no_grad():
         full = policy(*cloud)
-        true_roi = policy(*cloud, roi_center=ref)
-        true_pool = policy(*cloud, roi_center=ref, orientation_center=ref, pool_center=ref)
+        true_roi = policy(*cloud, teacher=TeacherForcing(roi_center=ref))
+        true_pool = policy(*cloud, teacher=TeacherForcing.on(ref, pool=True))
 
     def degrees(out) -> float:
         return float(rotation_angle(target[0, :3, :3], out.rotation[0])) * 180 / np.pi

@@ -20,9 +20,9 @@ from lightning.pytorch.cli import LightningCLI
 from lightning.pytorch.loggers import CSVLogger, Logger, WandbLogger
 
 from riemann.callbacks import RecordDemos
-from riemann.config import CONF_DIR, PolicyConfig
 from riemann.data.datamodule import RiEMannDataModule
 from riemann.module import RiEMannModule
+from riemann.policy.config import CONF_DIR, PolicyConfig
 
 DEFAULT_ROOT = "outputs/fit"  # where outputs go without --trainer.default_root_dir
 # The trainer, then the embedded default's recipe; a --config given by the user goes on top.

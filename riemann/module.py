@@ -1,17 +1,25 @@
-"""LightningModule around the policy: Algorithm 1's loss, per-network learning rates,
-the position-only warm-up, and validation by SE(3) geodesic distance."""
+"""LightningModule around the policy: teacher forcing, the loss, per-network learning
+rates, the position-only warm-up, and validation by SE(3) geodesic distance."""
 
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from dataclasses import asdict
+from typing import Any
 
 import lightning as L
 import torch
 
-from riemann.config import PolicyConfig
 from riemann.geometry import geodesic_distance, rotation_angle
-from riemann.model import PolicyOutput, RiEMannPolicy, policy_loss
+from riemann.policy import (
+    LossConfig,
+    PolicyConfig,
+    PolicyOutput,
+    RiEMannPolicy,
+    TeacherForcing,
+    policy_loss,
+)
+from riemann.policy.config import build_config
 
 
 def _plain(value: Any) -> Any:
@@ -26,47 +34,39 @@ def _plain(value: Any) -> Any:
 class RiEMannModule(L.LightningModule):
     """Trains :class:`RiEMannPolicy`; the checkpoint carries the resolved policy config.
 
-    ``roi_reference``: the ROI centre in training, ``"ground_truth"`` (the authors' code)
-    or ``"saliency"`` (phi's prediction, as at inference); ``roi_jitter`` (metres) moves the
-    ground-truth centre of psi1's ROI (psi2's stays on the target) by isotropic Gaussian
-    noise of that standard deviation per axis, so that psi1 learns to find the target
-    from ROIs as far off as phi's at inference instead of returning the ROI's centre.
-    ``pool_reference``: the centre of psi2's r2 pooling in training, ``"prediction"``
-    (psi1's translation, as at inference, so that psi2 learns correct axes wherever psi1
-    points) or ``"ground_truth"``.
-    ``heatmap_weight``, ``heatmap_sigma``: phi's dense heat-map term (see
-    :func:`riemann.model.heatmap_divergence`), off at 0; ``translation_heatmap_weight``
-    the same term for psi1 on its ROI. ``axis_field_weight``: psi2's per-point axis term
-    (:func:`riemann.model.axis_field_error`), off at 0.
-    With the policy's ``anchor: true``, the anchor (each training cloud's point nearest
-    the target) replaces the target as phi's and psi1's label and as every ground-truth
-    centre, and the policy's offset t_o is set at the start of training to the training
-    demos' mean of R^T (t - a).
-    Validation always uses predictions.
+    ``model_config`` and ``model_overrides``: the policy (:class:`PolicyConfig`);
+    ``loss``: its weights (:class:`LossConfig`). Teacher forcing, as in the authors'
+    code: both ROIs and psi2's pooling are centred on the target in training (psi2 pools
+    at psi1's prediction, so that it learns correct axes wherever psi1 points), psi1's
+    ROI moved by Gaussian noise of ``roi_jitter`` metres per axis so that psi1 learns to
+    find the target from ROIs as far off as phi's at inference. With the policy's
+    ``anchor: true``, the anchor (each training cloud's point nearest the target) replaces
+    the target as phi's and psi1's label and as the ROIs' centre, and the policy's offset
+    t_o is set at the start of training to the training demos' mean of R^T (t - a).
+    The first ``position_warmup_epochs`` train positions only. Validation always uses
+    predictions.
     """
 
     def __init__(
         self,
         model_config: str = "conf/model/cpu.yaml",
         model_overrides: dict[str, Any] | None = None,
+        loss: LossConfig | None = None,
         lr_saliency: float = 1e-3,
         lr_translation: float = 5e-4,
         lr_orientation: float = 5e-4,
         lr_step_epochs: int = 50,
         lr_gamma: float = 0.5,
-        axis_weight: float = 0.1,
         position_warmup_epochs: int = 1,
-        roi_reference: Literal["ground_truth", "saliency"] = "ground_truth",
-        pool_reference: Literal["prediction", "ground_truth"] = "prediction",
         roi_jitter: float = 0.0,
-        heatmap_weight: float = 0.0,
-        heatmap_sigma: float = 0.01,
-        translation_heatmap_weight: float = 0.0,
-        axis_field_weight: float = 0.0,
     ):
         super().__init__()
         config = PolicyConfig.from_yaml(model_config, model_overrides)
-        self.save_hyperparameters()
+        if isinstance(loss, dict):  # read back from a checkpoint's hyper-parameters
+            loss = build_config(LossConfig, loss, "model.loss")
+        self.loss = loss or LossConfig()
+        self.save_hyperparameters(ignore=["loss"])
+        self.hparams["loss"] = asdict(self.loss)  # plain values: checkpoints load weights-only
         self.policy = RiEMannPolicy(config)
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
@@ -90,42 +90,19 @@ class RiEMannModule(L.LightningModule):
         translation, or with ``anchor: true`` each cloud's point nearest it."""
         return self.policy.reference_point(batch["xyz"], batch["pose"][:, :3, 3])
 
-    def forward(
-        self,
-        batch: dict[str, Any],
-        ground_truth_roi: bool = False,
-        ground_truth_pool: bool = False,
-        roi_jitter: float = 0.0,
-    ) -> PolicyOutput:
-        target = self.reference_point(batch)
-        roi_center = target + roi_jitter * torch.randn_like(target) if ground_truth_roi else None
-        return self.policy(
-            batch["xyz"],
-            batch["rgb"],
-            roi_center=roi_center,
-            orientation_center=target if ground_truth_roi else None,
-            pool_center=target if ground_truth_pool else None,
-        )
+    def forward(self, batch: dict[str, Any], teacher: TeacherForcing | None = None) -> PolicyOutput:
+        return self.policy(batch["xyz"], batch["rgb"], teacher=teacher)
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
-        h = self.hparams
-        out = self(
-            batch,
-            ground_truth_roi=h.roi_reference == "ground_truth",
-            ground_truth_pool=h.pool_reference == "ground_truth",
-            roi_jitter=h.roi_jitter,
-        )
+        reference = self.reference_point(batch)
+        out = self(batch, TeacherForcing.on(reference, self.hparams.roi_jitter))
         terms = policy_loss(
             out,
             batch["pose"],
             batch.get("direction"),
-            h.axis_weight,
-            position_only=self.current_epoch < h.position_warmup_epochs,
-            heatmap_weight=h.heatmap_weight,
-            heatmap_sigma=h.heatmap_sigma,
-            translation_heatmap_weight=h.translation_heatmap_weight,
-            axis_field_weight=h.axis_field_weight,
-            anchor_target=self.reference_point(batch) if self.policy.config.anchor else None,
+            self.loss,
+            position_only=self.current_epoch < self.hparams.position_warmup_epochs,
+            anchor_target=reference if self.policy.config.anchor else None,
         )
         bs = len(batch["xyz"])
         self.log_dict({f"train/{k}": v for k, v in terms.items()}, batch_size=bs, prog_bar=False)

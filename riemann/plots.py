@@ -86,7 +86,7 @@ def plot_saliency(
     """What a policy saw and did on one scene: left, the whole pre-processed cloud coloured
     by phi's saliency weights; right, the points within ``zoom`` of the expert's target in
     their own colours, with the expert's (solid) and the predicted (dashed) gripper frames.
-    ``policy``: a :class:`riemann.model.RiEMannPolicy`."""
+    ``policy``: a :class:`riemann.policy.RiEMannPolicy`."""
     pts, col = policy.preprocess(xyz, rgb)
     param = next(policy.parameters())
     with torch.no_grad():

@@ -28,8 +28,8 @@ from pathlib import Path
 import yaml
 
 from riemann import paper
-from riemann.config import CONF_DIR, resolve_config_path
 from riemann.files import atomic_write, write_json, write_text
+from riemann.policy.config import CONF_DIR, resolve_config_path
 from riemann.sim import SETTINGS, STAGES, TASKS, TEST_SEED_START
 from riemann.tables import markdown_table, write_csv
 

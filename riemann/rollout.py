@@ -1,6 +1,6 @@
-"""Trained policies in the simulator: the join of :mod:`riemann.model` and :mod:`riemann.sim`.
+"""Trained policies in the simulator: the join of :mod:`riemann.policy` and :mod:`riemann.sim`.
 
-:class:`NetworkPolicy` puts one trained :class:`~riemann.model.RiEMannPolicy` per stage
+:class:`NetworkPolicy` puts one trained :class:`~riemann.policy.RiEMannPolicy` per stage
 behind the runner's policy protocol (the expert acts in stages without a checkpoint);
 :func:`evaluate_in_physics` runs test episodes of every setting with it and aggregates
 them the way paper Tables 1-3 report: success with a Wilson 95 % interval, per-stage
@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from riemann.files import write_json, write_text
 from riemann.metrics import count_failures, summary, wilson_interval
-from riemann.model import RiEMannPolicy
+from riemann.policy import RiEMannPolicy
 from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
 from riemann.sim.runner import (
     Action,

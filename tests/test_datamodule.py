@@ -45,7 +45,7 @@ def test_the_data_layer_and_the_simulator_import_without_the_network_package():
     code = (
         "import sys, riemann.data.datamodule, riemann.sim, riemann.demos\n"
         "print(sorted(m for m in sys.modules if m.startswith(('riemann.nn', 'e3nn', "
-        "'riemann.model'))))"
+        "'riemann.policy'))))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

@@ -33,12 +33,12 @@ def test_policy_is_equivariant(preset, backbone, direction, generator):
     if preset == "paper" and not direction:
         pytest.skip("the paper preset is slow on a CPU: its direction variant covers more")
     path, n, overrides = PRESETS[preset]
-    # The direction variant also turns on the offset field and the cascaded ROIs.
+    # The direction variant also turns on the anchor and the cascaded ROIs.
     overrides = {
         **overrides,
         "backbone": backbone,
         "direction": direction,
-        "offset": direction,
+        "anchor": direction,
         "orientation_roi": "translation" if direction else "saliency",
     }
     with float64_default():  # e3nn bakes its Clebsch-Gordan constants at construction

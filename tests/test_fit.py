@@ -10,10 +10,10 @@ import pytest
 import torch
 
 from riemann import RiEMannPolicy, evaluate
-from riemann.config import CONF_DIR
 from riemann.data.demo import read_demo
 from riemann.fit import main
 from riemann.geometry import geodesic_distance
+from riemann.policy.config import CONF_DIR
 
 TINY = {
     "saliency": {"layers": 1, "max_degree": 1, "channels": 4},

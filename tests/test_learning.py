@@ -8,7 +8,7 @@ which no rigid motion of a training scene contains. Slow: minutes on a 2-core CP
 Seeds: training 0..9, validation 10..14, tests 1000..1019 (z90) and 2000..2019 (so3).
 ``RIEMANN_LEARNING_EPOCHS`` sets the epochs, ``RIEMANN_LEARNING_OUT`` a folder for the
 summary JSON and figure of each backbone, ``RIEMANN_LEARNING_ARGS`` extra ``riemann.fit``
-arguments (a variant of the recipe, e.g. ``--model.heatmap_weight=0.01``).
+arguments (a variant of the recipe, e.g. ``--model.loss.heatmap_weight=0.01``).
 """
 
 from __future__ import annotations
@@ -21,13 +21,13 @@ from pathlib import Path
 
 import pytest
 
-from riemann.config import CONF_DIR
 from riemann.data.demo import demo_dir
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
 from riemann.evaluate import evaluate_demos, figure_of
 from riemann.files import write_json
 from riemann.fit import main
-from riemann.model import RiEMannPolicy
+from riemann.policy import RiEMannPolicy
+from riemann.policy.config import CONF_DIR
 
 EPOCHS = int(os.environ.get("RIEMANN_LEARNING_EPOCHS", "90"))
 EXTRA_ARGS = shlex.split(os.environ.get("RIEMANN_LEARNING_ARGS", ""))

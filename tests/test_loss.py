@@ -11,13 +11,9 @@ import torch
 
 from riemann.data.batch import PointBatch
 from riemann.geometry import random_rotation
-from riemann.model import (
-    PolicyOutput,
-    axis_field_error,
-    heatmap_divergence,
-    policy_loss,
-    segment_softmax,
-)
+from riemann.policy import LossConfig, PolicyOutput, policy_loss
+from riemann.policy.loss import axis_field_error, heatmap_divergence
+from riemann.policy.segments import segment_softmax
 
 
 def _output(xyz: torch.Tensor, logits: torch.Tensor, batch: torch.Tensor) -> PolicyOutput:
@@ -54,7 +50,7 @@ def test_algorithm_1_terms_by_hand():
     out = _output(xyz, torch.zeros(2, dtype=torch.float64), torch.zeros(2, dtype=torch.long))
     target = _target(torch.tensor([[0.1, 0.3, 0.0]], dtype=torch.float64))
     target[0, :3, :3] = torch.tensor([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=torch.float64)
-    terms = policy_loss(out, target, axis_weight=0.1)
+    terms = policy_loss(out, target, config=LossConfig(axis_weight=0.1))
     # The saliency point is the midpoint (0.1, 0, 0): squared error 0.09 over 3 coordinates.
     assert math.isclose(terms["saliency"].item(), 0.03)
     assert math.isclose(terms["translation"].item(), 0.03)
@@ -80,7 +76,9 @@ def test_heatmap_divergence_by_hand_and_zero_at_its_label():
     at_label = heatmap_divergence(_output(xyz, q.log() + 7.0, batch), target, sigma)
     assert abs(at_label.item()) < 1e-12
     out = _output(xyz, torch.zeros(3, dtype=torch.float64), batch)
-    terms = policy_loss(out, _target(target), heatmap_weight=0.5, heatmap_sigma=sigma)
+    terms = policy_loss(
+        out, _target(target), config=LossConfig(heatmap_weight=0.5, heatmap_sigma=sigma)
+    )
     assert math.isclose(
         terms["total"].item(),
         (terms["saliency"] + terms["translation"] + 0.1 * terms["axes"] + 0.5 * uniform).item(),
@@ -124,7 +122,11 @@ def test_psi1s_heatmap_reads_its_roi_and_logits():
     psi1 = heatmap_divergence(out, target, 0.05, network="translation")
     torch.testing.assert_close(psi1, heatmap_divergence(roi, target, 0.05), rtol=1e-12, atol=0)
     assert not torch.isclose(psi1, heatmap_divergence(out, target, 0.05))
-    terms = policy_loss(out, _target(target), heatmap_sigma=0.05, translation_heatmap_weight=0.5)
+    terms = policy_loss(
+        out,
+        _target(target),
+        config=LossConfig(heatmap_sigma=0.05, translation_heatmap_weight=0.5),
+    )
     assert "heatmap" not in terms
     torch.testing.assert_close(terms["translation_heatmap"], psi1)
     torch.testing.assert_close(
@@ -143,7 +145,7 @@ def test_axis_field_error_by_hand():
     assert math.isclose(axis_field_error(out, quarter[None]).item(), 0.5 * 4 / 9)
     target = _target(torch.zeros(1, 3, dtype=torch.float64))
     target[0, :3, :3] = quarter
-    terms = policy_loss(out, target, axis_weight=0.1, axis_field_weight=2.0)
+    terms = policy_loss(out, target, config=LossConfig(axis_weight=0.1, axis_field_weight=2.0))
     assert math.isclose(terms["axis_field"].item(), 0.5 * 4 / 9)
     assert math.isclose(
         terms["total"].item(),

@@ -1,4 +1,5 @@
-"""What the LightningModule feeds the policy in training: ROI and pooling references."""
+"""What the LightningModule feeds the policy in training: teacher forcing of the ROIs and
+the pooling."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import torch
 
 from riemann.data.synthetic import synthetic_demo
 from riemann.module import RiEMannModule
+from riemann.policy import TeacherForcing
+from riemann.policy.model import input_features
 
 TINY = {
     "saliency": {"layers": 1, "max_degree": 1, "channels": 4},
@@ -23,11 +26,11 @@ def _batch():
     }
 
 
-def _roi_distances(module, batch, **kwargs):
-    """Distances to the target of the points of psi1's and of psi2's ROI."""
-    with torch.no_grad():
-        out = module(batch, ground_truth_roi=True, **kwargs)
+def _roi_distances(module, batch, roi_jitter=0.0):
+    """Distances to the target of the points of psi1's and of psi2's ROI in training."""
     target = batch["pose"][0, :3, 3].float()
+    with torch.no_grad():
+        out = module(batch, TeacherForcing.on(target[None], roi_jitter))
     return [(roi.xyz - target).norm(dim=-1) for roi in (out.roi, out.orientation_roi)]
 
 
@@ -49,14 +52,14 @@ def test_pool_centre_follows_the_reference():
     batch = _batch()
     target = batch["pose"][0, :3, 3].float()
     with torch.no_grad():
-        predicted = module(batch, ground_truth_roi=True)
-        exact = module(batch, ground_truth_roi=True, ground_truth_pool=True)
+        predicted = module(batch, TeacherForcing.on(target[None]))
+        exact = module(batch, TeacherForcing.on(target[None], pool=True))
     o_roi = predicted.orientation_roi
     roi = o_roi.xyz
     near = lambda c: (roi - c).norm(dim=-1) < module.policy.config.r2  # noqa: E731
-    vectors = module.policy.orientation(roi, o_roi.features(torch.float32), o_roi.batch).reshape(
-        -1, 3, 3
-    )
+    vectors = module.policy.orientation(
+        roi, input_features(o_roi, torch.float32), o_roi.batch
+    ).reshape(-1, 3, 3)
 
     def axes_pooled_at(centre):
         pooled = vectors[near(centre)].mean(0)

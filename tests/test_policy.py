@@ -9,6 +9,7 @@ import torch
 from riemann import PolicyConfig, RiEMannPolicy
 from riemann.geometry import apply, random_pose
 from riemann.module import RiEMannModule
+from riemann.policy import TeacherForcing
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +122,8 @@ def test_rois_are_centred_as_configured(orientation_roi):
     xyz, rgb = (torch.from_numpy(a)[None] for a in cloud(400))
     with torch.no_grad():
         out = policy(xyz, rgb)
-        given = policy(xyz, rgb, roi_center=xyz[:, 0], orientation_center=xyz[:, 1])
+        teacher = TeacherForcing(roi_center=xyz[:, 0], orientation_center=xyz[:, 1])
+        given = policy(xyz, rgb, teacher=teacher)
 
     def rows(points):
         return {tuple(p) for p in points.xyz.tolist()}
@@ -147,7 +149,7 @@ def test_overrides_are_merged():
 
 def test_anchor_offset_turns_with_the_gripper_and_reloads(tmp_path, generator):
     """t = anchor + R t_o keeps the policy equivariant, and the checkpoint carries t_o."""
-    module = RiEMannModule("conf/model/cpu.yaml", {"anchor": True, "offset": True})
+    module = RiEMannModule("conf/model/cpu.yaml", {"anchor": True})
     policy = module.policy.double().eval()
     policy.anchor_offset.copy_(torch.tensor([0.01, -0.12, 0.05]))
     xyz = 0.15 * torch.rand(160, 3, generator=generator, dtype=torch.float64)

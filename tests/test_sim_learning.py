@@ -18,7 +18,7 @@ from riemann.demos import generate
 from riemann.evaluate import evaluate_demos
 from riemann.files import write_json
 from riemann.fit import main
-from riemann.model import RiEMannPolicy
+from riemann.policy import RiEMannPolicy
 from riemann.rollout import evaluate_in_physics
 
 HELD_OUT_SEED = 1000

@@ -6,12 +6,12 @@ import pytest
 import torch
 from e3nn import o3
 
-from riemann.model import RiEMannPolicy
 from riemann.nn import BackboneConfig, build_backbone, so2
 from riemann.nn.graph import radius_graph
 from riemann.nn.so2 import SO2AttentionLayer, coefficient_index, set_execution
 from riemann.nn.so2 import layer as so2_layer
 from riemann.nn.wigner import EdgeFrames, j_matrix, multiple_angles, order_major_layout
+from riemann.policy import RiEMannPolicy
 
 
 @pytest.fixture(autouse=True)

@@ -11,7 +11,6 @@ orientation: {layers: 3, max_degree: 2, channels: 8, heads: 1, radius: 0.06, max
 r1: 0.06
 r2: 0.05
 direction: false
-offset: false
 # psi2's ROI centred on psi1's translation, not phi's point: psi1 is within 0.5 cm where
 # phi is 2-3 cm off, and psi2 learnt from ROIs centred on the target (model.py).
 orientation_roi: translation

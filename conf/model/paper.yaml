@@ -9,6 +9,5 @@ orientation: {layers: 4, max_degree: 4, channels: 8, heads: 1, radius: 0.07, max
 r1: 0.2
 r2: 0.02
 direction: false
-offset: false
 min_roi_points: 16
 preprocess: {crop_center: [0.0, 0.0, 0.0], crop_side: 2.0, voxel_size: 0.01, max_points: 8192}

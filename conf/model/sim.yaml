@@ -25,7 +25,6 @@ orientation: {layers: 3, max_degree: 2, channels: 8, heads: 1, radius: 0.08, max
 r1: 0.16
 r2: 0.03
 direction: false
-offset: false
 anchor: false
 orientation_roi: translation
 min_roi_points: 16

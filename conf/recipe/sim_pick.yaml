@@ -11,14 +11,11 @@ model:
   lr_translation: 5.0e-3
   lr_orientation: 5.0e-3
   lr_step_epochs: 45
-  axis_weight: 0.1
   position_warmup_epochs: 1
-  roi_reference: ground_truth
   # psi1 learns from ROIs off the target by as much as phi's error, with a dense heat map
   # that rewards the target; psi2 gets a term on every pooled point (results/learning/).
   roi_jitter: 0.015
-  translation_heatmap_weight: 0.01
-  axis_field_weight: 1.0
+  loss: {axis_weight: 0.1, translation_heatmap_weight: 0.01, axis_field_weight: 1.0}
 trainer:
   max_epochs: 60
 data:

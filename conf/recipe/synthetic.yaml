@@ -9,15 +9,12 @@ model:
   lr_translation: 5.0e-3
   lr_orientation: 5.0e-3
   lr_step_epochs: 30
-  axis_weight: 0.1
   position_warmup_epochs: 1
-  roi_reference: ground_truth
   # psi1 learns from ROIs off the target by as much as phi's error (1.5 cm per axis), with
   # a dense heat map that rewards the target and not the ROI's centre; psi2 gets a term on
   # every pooled point. Each moved the synthetic test (results/learning/README.md).
   roi_jitter: 0.015
-  translation_heatmap_weight: 0.01
-  axis_field_weight: 1.0
+  loss: {axis_weight: 0.1, translation_heatmap_weight: 0.01, axis_field_weight: 1.0}
 data:
   root: data
   task: synthetic_mug

@@ -29,12 +29,13 @@ from riemann.data.datamodule import DemoDataset
 from riemann.data.demo import read_demo, write_demo
 from riemann.data.pointcloud import crop_to_cube, farthest_point_indices, voxel_downsample
 from riemann.data.synthetic import synthetic_demo
-from riemann.model import RiEMannPolicy
 from riemann.nn import radius_graph, so2
 from riemann.nn.layers import RadialEmbedding
 from riemann.nn.so2 import Execution, set_execution
 from riemann.nn.so2 import kernel as fused
 from riemann.nn.wigner import EdgeFrames
+from riemann.policy import RiEMannPolicy
+from riemann.policy.model import input_features, region_of_interest
 
 
 def bench_layer(report: Report, args) -> None:
@@ -222,7 +223,7 @@ def bench_other_costs(report: Report, args) -> None:
     )
     points = as_point_batch([pos], [torch.as_tensor(vox_rgb, dtype=torch.float32)])
     centre = pos.mean(0, keepdim=True)
-    row("ROI crop r1=0.2", lambda: points.region(centre, 0.2, 16))
+    row("ROI crop r1=0.2", lambda: region_of_interest(points, centre, 0.2, 16))
     demo = synthetic_demo(0, num_points=args.scene_points)
     with tempfile.TemporaryDirectory() as tmp:
         path = write_demo(Path(tmp) / "episode.npz", demo)
@@ -353,7 +354,7 @@ def bench_chunks(report: Report, args) -> None:
     def forward(size: int) -> None:
         set_execution(policy, edges_per_run=size)
         with torch.no_grad():
-            policy.saliency(points.xyz, points.features(torch.float32), points.batch)
+            policy.saliency(points.xyz, input_features(points, torch.float32), points.batch)
 
     sizes = {f"{n}{' (default)' if n == default else ''}": n for n in (512, 1024, 2048, 4096)}
     sizes["one run"] = edges
@@ -367,7 +368,7 @@ def bench_allocator(report: Report, args) -> None:
         "import sys, time, statistics, torch\n"
         "from riemann.bench.timing import keep_freed_memory\n"
         "from riemann.bench.workloads import scene\n"
-        "from riemann.model import RiEMannPolicy\n"
+        "from riemann.policy import RiEMannPolicy\n"
         "if sys.argv[1] == '1': keep_freed_memory()\n"
         "torch.set_num_threads(int(sys.argv[2]))\n"
         "x, c, _ = scene(int(sys.argv[3]), spacing=None)\n"

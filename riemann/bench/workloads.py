@@ -9,11 +9,11 @@ import torch
 from e3nn import o3
 
 from riemann.data.synthetic import synthetic_demo
-from riemann.model import RiEMannPolicy, policy_loss
 from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_graph, so2
 from riemann.nn.layers import RadialEmbedding
 from riemann.nn.so2 import Execution, SO2AttentionLayer, set_execution
 from riemann.nn.tp import AttentionLayer
+from riemann.policy import RiEMannPolicy, TeacherForcing, policy_loss
 
 BACKBONES = ("tp", "so2")
 
@@ -105,7 +105,7 @@ def training_step(backbone: str, batch: int, points: int):
     def step():
         policy.zero_grad(set_to_none=True)
         centre = target[:, :3, 3]  # teacher forcing, as in training
-        out = policy(xyz, rgb, roi_center=centre, orientation_center=centre, pool_center=centre)
+        out = policy(xyz, rgb, teacher=TeacherForcing.on(centre, pool=True))
         policy_loss(out, target)["total"].backward()
 
     return step

@@ -26,6 +26,15 @@ class ColorAugmentation:
     brightness: float = 2.0
     hsv_probability: float = 0.5
 
+    def __post_init__(self) -> None:
+        for name in ("drop_fraction", "hsv_probability"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"color augmentation {name} must be in [0, 1]")
+        if self.jitter_std < 0 or not 0 <= self.hue <= 0.5:
+            raise ValueError("color augmentation needs jitter_std >= 0 and hue in [0, 0.5]")
+        if self.saturation < 1 or self.brightness < 1:
+            raise ValueError("color augmentation saturation and brightness factors must be >= 1")
+
     def __call__(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         out = np.asarray(rgb, dtype=np.float64)
         if rng.random() < self.hsv_probability:

@@ -45,27 +45,6 @@ class PointBatch:
     batch: torch.Tensor
     num_clouds: int
 
-    def features(self, dtype: torch.dtype) -> torch.Tensor:
-        """Scalar input features: RGB and a constant 1 -> (M, 4)."""
-        ones = torch.ones_like(self.rgb[:, :1])
-        return torch.cat([self.rgb, ones], -1).to(dtype)
-
-    def region(self, centre: torch.Tensor, radius: float, min_points: int) -> PointBatch:
-        """Points within ``radius`` of each cloud's ``centre`` (B, 3).
-
-        A cloud with fewer than ``min_points`` points inside keeps its ``min_points``
-        nearest ones instead, so the region is never empty (distances only: equivariant).
-        """
-        d = (self.xyz - centre[self.batch]).norm(dim=-1)
-        order = torch.argsort(d)
-        order = order[torch.argsort(self.batch[order], stable=True)]
-        sorted_batch = self.batch[order]
-        first = torch.searchsorted(sorted_batch, sorted_batch)
-        rank = torch.empty_like(order)
-        rank[order] = torch.arange(order.numel(), device=order.device) - first
-        keep = (d < radius) | (rank < min_points)
-        return PointBatch(self.xyz[keep], self.rgb[keep], self.batch[keep], self.num_clouds)
-
 
 def as_point_batch(
     xyz: torch.Tensor | list[torch.Tensor],

@@ -3,7 +3,7 @@ re-sampled and colour-augmented per sample, batched as lists of clouds of differ
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -90,6 +90,8 @@ class RiEMannDataModule(L.LightningDataModule):
     generated first, so training runs out of the box: ``simulated_episodes > 0`` runs the
     simulator's expert (:mod:`riemann.demos`, seeds 0..n-1, in ``setting`` and, for
     validation, ``val_setting``), ``synthetic_episodes > 0`` writes the synthetic fixture.
+    ``augment`` turns the colour augmentation on, ``color_augmentation`` sets it (None:
+    :class:`~riemann.data.augment.ColorAugmentation`'s defaults).
     """
 
     def __init__(
@@ -105,6 +107,7 @@ class RiEMannDataModule(L.LightningDataModule):
         batch_size: int = 2,
         num_workers: int = 0,
         augment: bool = True,
+        color_augmentation: ColorAugmentation | None = None,
         synthetic_episodes: int = 0,
         simulated_episodes: int = 0,
         preprocess: dict[str, Any] | None = None,
@@ -112,7 +115,9 @@ class RiEMannDataModule(L.LightningDataModule):
         super().__init__()
         if not 0 <= val_fraction < 1:
             raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
-        self.save_hyperparameters()
+        self.color_augmentation = color_augmentation
+        self.save_hyperparameters(ignore=["color_augmentation"])
+        self.hparams["color_augmentation"] = asdict(color_augmentation or ColorAugmentation())
         self.preprocess = PreprocessConfig(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in (preprocess or {}).items()}
         )
@@ -154,7 +159,7 @@ class RiEMannDataModule(L.LightningDataModule):
             train_files = train_files[: h.episodes]
         if h.val_episodes is not None:
             val_files = val_files[: h.val_episodes]
-        aug = ColorAugmentation() if h.augment else None
+        aug = (self.color_augmentation or ColorAugmentation()) if h.augment else None
         train_demos = [read_demo(f) for f in train_files]
         self.train_files = train_files
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]

@@ -1,7 +1,5 @@
-"""Farthest-point sampling through open3d's C++ loop: 10x faster than the numpy loop.
-
-Measured on the 2-core CPU (``python -m riemann.bench``): 8192 -> 1024 points in about
-13 ms instead of 120 ms, 49k -> 8192 in 0.7 s instead of 7 s. The selected set is the
+"""Farthest-point sampling through open3d's C++ loop, about 10x faster than a numpy loop
+(``python -m riemann.bench``, ``results/bench/``). The selected set is the
 one of :func:`riemann.data.pointcloud.farthest_point_indices` computed in float64 (same
 start, same greedy rule); it comes back in increasing index order, not in selection
 order, which no consumer of a point cloud depends on.

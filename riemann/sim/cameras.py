@@ -6,24 +6,20 @@ centre, thin per voxel (it bounds the sampler's cost whatever the camera distanc
 farthest-point sample the configured number of points (8192 by default) with open3d.
 
 Plain FPS spreads points evenly over visible area, and 1.6 m^2 of empty table top then
-takes about 70 % of the cloud: a mug keeps about 190 points, the (earlier, slimmer)
-plane model about 70. By default the known static geometry therefore gets fixed shares
-of the points, each by its own FPS: the table (slab, the steps between its regions and
-the robot's pedestal, found by the table's geometry, :func:`riemann.sim.table.on_table`)
-``TABLE_SHARE`` (15 %), and the robot arm (the points within ``ROBOT_TOLERANCE`` of its
-model posed by its joint state, :func:`riemann.sim.robot.robot_surface`, as a real robot
-filters itself from its cloud) ``ROBOT_SHARE`` (10 %). Both stay in the cloud, sparser.
-Everything else (receivers, distractors, the target) shares the remaining 75 % by one
-plain FPS, so an object's points are its visible area over that of the other movable
-things: over the oracle's 20 test seeds per setting (``results/sim/oracle.md``) the mug
-keeps at least 859 points (medians 947-1244), the faucet at least 921 (988-1085), the
-plane at least 328 (medians 388-509; fewest with distractors, and the shelf, 0.30 x 0.25
-x 0.25 m, still takes most of the 75 %). Only 20 % for the table's slab and the arm and
-table's other points in with the objects gave the plane about 135. The movable objects
-are never told apart by segmentation, and within them the sampling is plain FPS, so it
-does not depend on an object's orientation. ``table_share=None`` gives the single plain
-FPS. Each point keeps the id of the actor it came from, read from the renderer's
-segmentation, only so tests can count the points on the target object.
+takes most of the cloud, leaving a target object a few hundred points. By default the
+known static geometry therefore gets fixed shares of the points, each by its own FPS: the
+table (slab, the steps between its regions and the robot's pedestal, found by the table's
+geometry, :func:`riemann.sim.table.on_table`) ``TABLE_SHARE`` (15 %), and the robot arm
+(the points within ``ROBOT_TOLERANCE`` of its model posed by its joint state,
+:func:`riemann.sim.robot.robot_surface`, as a real robot filters itself from its cloud)
+``ROBOT_SHARE`` (10 %). Both stay in the cloud, sparser. Everything else (receivers,
+distractors, the target) shares the remaining 75 % by one plain FPS, so an object's points
+are its visible area over that of the other movable things (the counts per task and
+setting are in ``results/sim/oracle.md``). The movable objects are never told apart by
+segmentation, and within them the sampling is plain FPS, so it does not depend on an
+object's orientation. ``table_share=None`` gives the single plain FPS. Each point keeps
+the id of the actor it came from, read from the renderer's segmentation, only so tests can
+count the points on the target object.
 """
 
 from __future__ import annotations

@@ -1,0 +1,308 @@
+"""The RiEMann policy (paper section 4.2) as three named steps.
+
+1. :meth:`~RiEMannPolicy.locate`: ``phi`` scores every point (type-0); its softmax-weighted
+   mean is the saliency point, and the points within ``r1`` of it are the region of
+   interest B_ROI.
+2. :meth:`~RiEMannPolicy.translate`: on B_ROI, ``psi1`` gives a type-0 affordance whose
+   softmax-weighted mean is the translation.
+3. :meth:`~RiEMannPolicy.orient`: ``psi2`` gives three type-1 fields (a fourth for the
+   articulated direction), mean-pooled within ``r2`` of the translation, normalised and
+   orthogonalised by IMGS into a proper rotation.
+
+In training each step is given correct inputs (:class:`TeacherForcing`) instead of the
+step before's prediction.
+
+``orientation_roi: translation`` departs from the paper at inference: psi2's ROI is
+centred on psi1's translation instead of phi's point, since psi2 learns from ROIs centred
+on the target and its fields depend on where the ROI's border is.
+
+``anchor: true`` is for targets off the cloud (a place stage's hand, about 13 cm from
+every point): phi and psi1 aim at an anchor, the cloud point nearest the target in
+training, and the translation is psi1's point plus the rotated constant
+``anchor_offset`` t_o, fixed in the gripper frame (the demos' mean of R^T (t - a), set by
+the training module): t = a_hat + R_hat t_o, the paper's per-task offset stated
+equivariantly. psi2's ROI and pooling are then centred on the anchor, which lies on the
+cloud.
+
+Every step uses positions only through distances or softmax-weighted means, so the whole
+policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted pose moves by ``g``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from riemann.data.batch import PointBatch, as_point_batch, check_cloud
+from riemann.data.pointcloud import preprocess_cloud
+from riemann.geometry import imgs, make_pose
+from riemann.nn import build_backbone, vector_irreps
+from riemann.policy.config import PolicyConfig
+from riemann.policy.segments import segment_softmax, segment_sum, weighted_mean
+
+INPUT_IRREPS = "4x0e"  # RGB and a constant 1, so that black points still carry geometry
+
+
+@dataclass
+class PolicyOutput:
+    """Predictions for a batch of B clouds (and what the loss needs)."""
+
+    translation: torch.Tensor  # (B, 3)
+    rotation: torch.Tensor  # (B, 3, 3), proper rotations
+    direction: torch.Tensor | None  # (B, 3) unit vectors, or None
+    saliency_point: torch.Tensor  # (B, 3)
+    axes: torch.Tensor  # (B, 3, 3) normalised pooled axes as columns, before IMGS
+    saliency_logits: torch.Tensor  # (M,) one per input point
+    translation_logits: torch.Tensor  # psi1's, one per point of ``roi``
+    points: PointBatch  # the cloud phi saw
+    roi: PointBatch  # the region of interest psi1 saw
+    orientation_roi: PointBatch  # the one psi2 saw: ``roi`` unless the ROIs are cascaded
+    vectors: torch.Tensor  # psi2's per-point vector fields, (points of orientation_roi, V, 3)
+    pool_weights: torch.Tensor  # their pooling weights (points of orientation_roi,)
+    anchor: torch.Tensor | None = None  # (B, 3) psi1's point with ``anchor: true``, else None
+
+    @property
+    def pose(self) -> torch.Tensor:
+        """(B, 4, 4) predicted end-effector poses."""
+        return make_pose(self.rotation, self.translation)
+
+
+@dataclass(frozen=True)
+class TeacherForcing:
+    """Centres given to the steps instead of the step before's prediction.
+
+    In training every network learns from correct inputs (the authors' code centres both
+    ROIs on the target); evaluation uses the same object to measure what each step costs
+    the next. ``None`` fields use the predictions, as at inference.
+    """
+
+    roi_center: torch.Tensor | None = None  # (B, 3) psi1's ROI, instead of phi's point
+    orientation_center: torch.Tensor | None = None  # (B, 3) psi2's ROI
+    pool_center: torch.Tensor | None = None  # (B, 3) the r2 pooling, instead of psi1's point
+
+    @classmethod
+    def on(cls, point: torch.Tensor, roi_jitter: float = 0.0, pool: bool = False) -> TeacherForcing:
+        """Both ROIs centred on ``point`` (B, 3), psi1's moved by Gaussian noise of
+        ``roi_jitter`` metres per axis (so that psi1 learns to find the target from ROIs
+        as far off as phi's); the pooling too when ``pool``."""
+        return cls(
+            roi_center=point + roi_jitter * torch.randn_like(point),
+            orientation_center=point,
+            pool_center=point if pool else None,
+        )
+
+
+def input_features(points: PointBatch, dtype: torch.dtype) -> torch.Tensor:
+    """The networks' scalar inputs (``INPUT_IRREPS``): RGB and a constant 1 -> (M, 4)."""
+    ones = torch.ones_like(points.rgb[:, :1])
+    return torch.cat([points.rgb, ones], -1).to(dtype)
+
+
+def region_of_interest(
+    points: PointBatch, centre: torch.Tensor, radius: float, min_points: int
+) -> PointBatch:
+    """Points within ``radius`` of each cloud's ``centre`` (B, 3).
+
+    A cloud with fewer than ``min_points`` points inside keeps its ``min_points`` nearest
+    ones instead, so the region is never empty (distances only: equivariant).
+    """
+    d = (points.xyz - centre[points.batch]).norm(dim=-1)
+    order = torch.argsort(d)
+    order = order[torch.argsort(points.batch[order], stable=True)]
+    sorted_batch = points.batch[order]
+    first = torch.searchsorted(sorted_batch, sorted_batch)
+    rank = torch.empty_like(order)
+    rank[order] = torch.arange(order.numel(), device=order.device) - first
+    keep = (d < radius) | (rank < min_points)
+    return PointBatch(points.xyz[keep], points.rgb[keep], points.batch[keep], points.num_clouds)
+
+
+def _pool_weights(
+    roi: PointBatch, centre: torch.Tensor, radius: float, fallback: torch.Tensor | None
+) -> torch.Tensor:
+    """Weights (M,) of the mean over the ROI points within ``radius`` of each cloud's
+    ``centre`` (B, 3). A cloud with no such point uses the ``fallback`` weights (psi1's,
+    on psi1's ROI), or, without them, its uniform mean."""
+    B = roi.num_clouds
+    near = ((roi.xyz - centre[roi.batch]).norm(dim=-1) < radius).to(roi.xyz.dtype)
+    count = segment_sum(near, roi.batch, B)[roi.batch]
+    if fallback is None:
+        fallback = 1 / segment_sum(torch.ones_like(near), roi.batch, B)[roi.batch]
+    return torch.where(count > 0, near / count.clamp_min(1), fallback)
+
+
+def nearest_points(xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
+    """The point of each cloud ``xyz[b]`` (N_b, 3) nearest ``target[b]`` -> (B, 3): the
+    anchor of ``anchor: true``, which moves with the cloud."""
+    return torch.stack([x[(x - t).norm(dim=-1).argmin()] for x, t in zip(xyz, target, strict=True)])
+
+
+def _unit(v: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
+    return v / v.norm(dim=-1, keepdim=True).clamp_min(eps)
+
+
+class RiEMannPolicy(nn.Module):
+    """SE(3)-equivariant policy: a coloured scene cloud -> target end-effector pose."""
+
+    def __init__(self, config: PolicyConfig):
+        super().__init__()
+        self.config = config
+        kind = config.backbone
+        self.saliency = build_backbone(kind, INPUT_IRREPS, "1x0e", config.saliency)
+        self.translation_net = build_backbone(kind, INPUT_IRREPS, "1x0e", config.translation)
+        self.num_vectors = 4 if config.direction else 3
+        self.orientation = build_backbone(
+            kind, INPUT_IRREPS, vector_irreps(self.num_vectors), config.orientation
+        )
+        if config.anchor:  # t_o in the gripper frame; a buffer, so checkpoints carry it
+            self.register_buffer("anchor_offset", torch.zeros(3))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_yaml(cls, path: str | Path, overrides: dict[str, Any] | None = None) -> RiEMannPolicy:
+        """Build an untrained policy from a model YAML (see :mod:`riemann.policy.config`)."""
+        return cls(PolicyConfig.from_yaml(path, overrides))
+
+    @classmethod
+    def load(cls, checkpoint_path: str | Path, map_location: str = "cpu") -> RiEMannPolicy:
+        """A trained policy from a training checkpoint (it carries its own configuration)."""
+        ckpt = torch.load(checkpoint_path, map_location=map_location, weights_only=True)
+        return cls.from_checkpoint(ckpt, str(checkpoint_path))
+
+    @classmethod
+    def from_checkpoint(cls, ckpt: dict[str, Any], source: str = "checkpoint") -> RiEMannPolicy:
+        """A trained policy from a loaded checkpoint dict; errors name ``source``."""
+        try:
+            config = PolicyConfig.from_dict(ckpt["policy_config"], source=source)
+            state = ckpt["state_dict"]
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"{source}: not a RiEMann training checkpoint ({e})") from e
+        policy = cls(config)
+        prefix = "policy."
+        policy.load_state_dict(
+            {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+        )
+        return policy.eval()
+
+    def reference_point(self, xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
+        """(B, 3) the true point phi and psi1 aim at for targets ``target`` (B, 3): the
+        target itself, or with ``anchor: true`` each cloud's point nearest it."""
+        if not self.config.anchor:
+            return target
+        return nearest_points(xyz, target.to(xyz[0].dtype)).to(target.dtype)
+
+    # ------------------------------------------------------------------ inference
+    def forward(
+        self,
+        xyz: torch.Tensor | list[torch.Tensor],
+        rgb: torch.Tensor | list[torch.Tensor],
+        mask: torch.Tensor | None = None,
+        teacher: TeacherForcing | None = None,
+    ) -> PolicyOutput:
+        """Run the three steps on the points exactly as given.
+
+        ``xyz``, ``rgb``: (B, N, 3) tensors (with an optional (B, N) bool ``mask`` for
+        padding) or lists of (N_i, 3). ``teacher`` replaces predicted centres by given
+        ones (training, diagnostics); None predicts every one, as at inference.
+        """
+        teacher = teacher or TeacherForcing()
+        points = as_point_batch(xyz, rgb, mask, min_points=self.config.min_roi_points)
+        dtype = points.xyz.dtype
+        saliency_logits, saliency_point = self.locate(points)
+        roi_center = teacher.roi_center
+        centre = saliency_point.detach() if roi_center is None else roi_center.to(dtype)
+        roi, translation_logits, w_t, point = self.translate(points, centre)
+        orientation = self.orient(points, roi, w_t, point, teacher)
+        translation = point
+        if self.config.anchor:  # psi1's point is the anchor; t = a + R t_o
+            translation = point + orientation["rotation"] @ self.anchor_offset.to(dtype)
+        return PolicyOutput(
+            translation=translation,
+            saliency_point=saliency_point,
+            saliency_logits=saliency_logits,
+            translation_logits=translation_logits,
+            points=points,
+            roi=roi,
+            anchor=point if self.config.anchor else None,
+            **orientation,
+        )
+
+    def locate(self, points: PointBatch) -> tuple[torch.Tensor, torch.Tensor]:
+        """phi: per-point logits (M,) and the saliency point (B, 3), their softmax mean."""
+        logits = self.saliency(points.xyz, input_features(points, points.xyz.dtype), points.batch)
+        logits = logits[:, 0]
+        weights = segment_softmax(logits, points.batch, points.num_clouds)
+        return logits, weighted_mean(weights, points.xyz, points.batch, points.num_clouds)
+
+    def translate(
+        self, points: PointBatch, centre: torch.Tensor
+    ) -> tuple[PointBatch, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """psi1 on the ROI within r1 of ``centre`` (B, 3): the ROI, its logits, their
+        softmax weights and the weighted mean point (B, 3): the translation, or with
+        ``anchor: true`` the anchor."""
+        roi = region_of_interest(points, centre, self.config.r1, self.config.min_roi_points)
+        logits = self.translation_net(roi.xyz, input_features(roi, roi.xyz.dtype), roi.batch)
+        logits = logits[:, 0]
+        weights = segment_softmax(logits, roi.batch, roi.num_clouds)
+        return roi, logits, weights, weighted_mean(weights, roi.xyz, roi.batch, roi.num_clouds)
+
+    def orient(
+        self,
+        points: PointBatch,
+        roi: PointBatch,
+        translation_weights: torch.Tensor,
+        point: torch.Tensor,
+        teacher: TeacherForcing,
+    ) -> dict[str, Any]:
+        """psi2: the rotation (B, 3, 3) and direction from its vector fields pooled within
+        r2 of psi1's ``point``, on psi1's ``roi`` or, when cascaded (``orientation_roi:
+        translation`` or a given centre), on the ROI around that centre. Returns the
+        :class:`PolicyOutput` fields it decides."""
+        dtype = points.xyz.dtype
+        centre = teacher.orientation_center
+        if centre is None and self.config.orientation_roi == "translation":
+            centre = point.detach()
+        o_roi, fallback = roi, translation_weights
+        if centre is not None:
+            o_roi = region_of_interest(
+                points, centre.to(dtype), self.config.r1, self.config.min_roi_points
+            )
+            fallback = None
+        vectors = self.orientation(o_roi.xyz, input_features(o_roi, dtype), o_roi.batch)
+        vectors = vectors.reshape(-1, self.num_vectors, 3)
+        pool = point if teacher.pool_center is None else teacher.pool_center.to(dtype)
+        w_pool = _pool_weights(o_roi, pool, self.config.r2, fallback)
+        pooled = weighted_mean(w_pool, vectors, o_roi.batch, o_roi.num_clouds)  # (B, V, 3)
+        axes = _unit(pooled[:, :3]).transpose(-1, -2)  # columns are the axes
+        return {
+            "rotation": imgs(axes),
+            "axes": axes,
+            "direction": _unit(pooled[:, 3]) if self.config.direction else None,
+            "orientation_roi": o_roi,
+            "vectors": vectors,
+            "pool_weights": w_pool,
+        }
+
+    def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Crop, voxel grid and point budget of the configuration, on one raw scene."""
+        return preprocess_cloud(
+            np.asarray(xyz, dtype=np.float64),
+            np.asarray(rgb, dtype=np.float64),
+            self.config.preprocess,
+        )
+
+    @torch.no_grad()
+    def predict(self, xyz: np.ndarray, rgb: np.ndarray) -> dict[str, np.ndarray | None]:
+        """Pose (4x4) and direction ((3,) or None) for one raw scene given as numpy arrays."""
+        check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
+        xyz, rgb = self.preprocess(xyz, rgb)
+        param = next(self.parameters())
+        to = dict(dtype=param.dtype, device=param.device)
+        out = self([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
+        direction = out.direction[0].cpu().double().numpy() if out.direction is not None else None
+        return {"pose": out.pose[0].cpu().double().numpy(), "direction": direction}
