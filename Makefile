@@ -13,5 +13,5 @@ test-full: setup
 	.venv/bin/python -m pytest -m "slow or not slow"
 
 lint: setup
-	.venv/bin/ruff check riemann tests
-	.venv/bin/ruff format --check riemann tests
+	.venv/bin/ruff check riemann tests sweeps
+	.venv/bin/ruff format --check riemann tests sweeps

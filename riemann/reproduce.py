@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -30,6 +28,7 @@ import yaml
 from riemann import paper
 from riemann.files import atomic_write, write_json, write_text
 from riemann.policy.config import CONF_DIR, resolve_config_path
+from riemann.runs import fit_in_subprocess
 from riemann.sim import SETTINGS, STAGES, TASKS, TEST_SEED_START
 from riemann.tables import markdown_table, write_csv
 
@@ -90,13 +89,9 @@ def train_stage(
     if target.exists() and record_path.exists() and not retrain:
         return json.loads(record_path.read_text())
     root = work / preset.task / stage
-    last = root / "checkpoints" / "last.ckpt"
     if retrain and root.exists():
         shutil.rmtree(root)
-    command = [
-        sys.executable,
-        "-m",
-        "riemann.fit",
+    args = [
         "--config",
         str(preset.recipes[stage]),
         f"--data.root={data}",
@@ -105,34 +100,20 @@ def train_stage(
         f"--data.setting={preset.demo_setting}",
         f"--data.episodes={preset.demo_episodes}",
         "--data.synthetic_episodes=0",
-        f"--trainer.default_root_dir={root}",
         *fit_args,
     ]
-    resumed = last.exists()
-    if resumed:
-        command.append(f"--ckpt_path={last}")  # an interrupted training goes on
-    print(f"training {preset.task}/{stage}: {' '.join(command[1:])}", flush=True)
-    t0 = time.perf_counter()
-    child = subprocess.Popen(command)
-    _, status, usage = os.wait4(child.pid, 0)
-    seconds = time.perf_counter() - t0
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(
-            f"training {preset.task}/{stage} failed (exit status "
-            f"{os.waitstatus_to_exitcode(status)}); see the output above"
-        )
-    best = sorted((root / "checkpoints").glob("best-*.ckpt"))
-    source = best[-1] if best else last
+    print(f"training {preset.task}/{stage}", flush=True)
+    run = fit_in_subprocess(args, root)
     with atomic_write(target, binary=True) as f:
-        f.write(source.read_bytes())
+        f.write(run.checkpoint.read_bytes())
     record = {
         "task": preset.task,
         "stage": stage,
         "recipe": str(preset.recipes[stage]),
-        "source": str(source),
-        "train_s": seconds,
-        "peak_rss_gb": usage.ru_maxrss * 1024 / 1e9,  # Linux reports KiB
-        "resumed": resumed,
+        "source": str(run.checkpoint),
+        "train_s": run.train_s,
+        "peak_rss_gb": run.peak_rss_gb,
+        "resumed": run.resumed,
         "fit_args": list(fit_args),
     }
     write_json(record_path, record)

@@ -149,8 +149,12 @@ def check_test_seeds(seeds: Iterable[int], networks: dict[str, StageNetwork]) ->
             )
 
 
-def _fingerprint(task: str, networks: dict[str, StageNetwork], n_points: int) -> str:
+def _fingerprint(
+    task: str, networks: dict[str, StageNetwork], n_points: int, env_options: dict
+) -> str:
     parts = [task, str(n_points)] + [f"{s}={n.fingerprint}" for s, n in sorted(networks.items())]
+    if env_options:  # absent for the plain evaluation, so its old logs still resume
+        parts.append(json.dumps(env_options, sort_keys=True))
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 
@@ -177,13 +181,15 @@ def evaluate_in_physics(
     out: str | Path | None = None,
     n_points: int = 8192,
     figures: str | Path | None = None,
+    env_options: dict | None = None,
 ) -> dict:
     """Run ``episodes`` test episodes (seeds ``seed ..``) of every setting with the networks
     acting in their stages and the expert in the others; returns the report.
 
     With ``out``, finished episodes go to ``out/episodes.jsonl`` (a rerun skips them) and
     the report to ``out/evaluation.{json,csv,md}``. With ``figures``, the first episode of
-    each setting is drawn (``figures/<task>_<setting>.png``).
+    each setting is drawn (``figures/<task>_<setting>.png``). ``env_options`` go to
+    :func:`riemann.sim.make` (e.g. ``{"instance": "flat"}``, a paper Table 6 mug).
     """
     settings = list(settings)
     for s in settings:
@@ -194,7 +200,8 @@ def evaluate_in_physics(
     networks = load_stage_networks(task, checkpoints)
     seeds = range(seed, seed + episodes)
     check_test_seeds(seeds, networks)
-    fingerprint = _fingerprint(task, networks, n_points)
+    env_options = dict(env_options or {})
+    fingerprint = _fingerprint(task, networks, n_points, env_options)
     log = None if out is None else Path(out) / "episodes.jsonl"
     done = {} if log is None else _load_done(log, fingerprint)
     todo = [(s, k) for s in settings for k in seeds if (s, k) not in done]
@@ -202,7 +209,7 @@ def evaluate_in_physics(
     policies = {stage: net.policy for stage, net in networks.items()}
     for setting, k in tqdm(todo, desc=f"evaluate {task}", unit="episode"):
         t0 = time.perf_counter()
-        env = make(task, setting, k, n_points=n_points)
+        env = make(task, setting, k, n_points=n_points, **env_options)
         policy = NetworkPolicy(policies, fallback=Expert(env))
         figure = None
         if figures is not None and k == seeds[0]:
@@ -226,6 +233,7 @@ def evaluate_in_physics(
         episodes_per_setting=episodes,
         first_seed=seed,
         n_points=n_points,
+        env_options=env_options,
         wall_s=sum(records[(s, k)]["wall_s"] for s in settings for k in seeds),
     )
     if out is not None:

@@ -96,11 +96,11 @@ def test_unknown_backbone_and_bad_loss_weights_are_errors():
 
 
 def test_a_recipe_on_top_merges_its_loss_into_the_defaults():
-    """sim_place.yaml adds phi's heat map to sim_pick.yaml's loss, field by field."""
+    """sim_anchor.yaml adds phi's heat map to sim_pick.yaml's loss, field by field."""
     cli = RiEMannCLI(
         RiEMannModule,
         RiEMannDataModule,
-        args=["--config", "conf/recipe/sim_place.yaml"],
+        args=["--config", "conf/recipe/sim_anchor.yaml"],
         run=False,
         parser_kwargs={"default_config_files": [str(p) for p in DEFAULT_CONFIGS]},
     )

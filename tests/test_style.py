@@ -16,7 +16,7 @@ RUFF = Path(sys.executable).with_name("ruff")
 @pytest.mark.parametrize("command", [["check"], ["format", "--check"]])
 def test_ruff(command):
     proc = subprocess.run(
-        [str(RUFF), *command, "riemann", "tests"],
+        [str(RUFF), *command, "riemann", "tests", "sweeps"],
         cwd=ROOT,
         capture_output=True,
         text=True,

@@ -2,6 +2,6 @@
 task: turn_faucet
 demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
 stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
-  grasp: conf/recipe/sim_pick.yaml
+  grasp: conf/recipe/sim_anchor.yaml  # the push pose lies beside the lever, off the cloud
   turn: conf/recipe/sim_turn.yaml  # predicts the direction, re-predicted every control step
 evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 20, seed: 100000}

@@ -1,0 +1,92 @@
+"""Sweeps resume where they stopped, split a grid between workers without duplicates and
+record failed cells without stopping (riemann.sweep, on a tiny synthetic fixture)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+from optuna.trial import TrialState
+
+from riemann.sweep import cell_key, open_storage, open_study
+from tests.sweep_fixture import run, sweep
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _driver(out: Path, r1: str, workers: int = 1) -> subprocess.Popen:
+    """The fixture's sweep as its own process (a worker on the storage under ``out``)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+    return subprocess.Popen(
+        [sys.executable, str(ROOT / "tests" / "sweep_fixture.py"), str(out), r1, str(workers)],
+        env=env,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+
+def _trials(out: Path, r1: list[float]):
+    return open_study(sweep(out, r1), open_storage(out, None)).get_trials()
+
+
+def _completed_per_cell(trials) -> Counter:
+    return Counter(t.user_attrs["cell"] for t in trials if t.state == TrialState.COMPLETE)
+
+
+def _trainings(out: Path, cell: str) -> int:
+    """How many riemann.fit runs a cell's folder saw (each appends to its fit.log)."""
+    log = out / "trials" / cell / "grasp_rim" / "fit.log"
+    return log.read_text().count("Trainable params") if log.exists() else 0
+
+
+def test_a_killed_sweep_resumes_without_training_a_finished_cell_again(tmp_path):
+    r1 = [0.05, 0.06]
+    child = _driver(tmp_path, "0.05,0.06")
+    deadline = time.time() + 300
+    while time.time() < deadline and child.poll() is None:
+        if (tmp_path / "study.journal").exists() and _completed_per_cell(_trials(tmp_path, r1)):
+            break
+        time.sleep(1)
+    assert child.poll() is None, "the sweep ended before it could be killed"
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    first = _trials(tmp_path, r1)
+    assert sum(t.state == TrialState.COMPLETE for t in first) == 1
+    run(tmp_path, r1)  # the same command again
+    trials = _trials(tmp_path, r1)
+    cells = [cell_key({"r1": v}) for v in r1]
+    assert _completed_per_cell(trials) == Counter(cells), "one finished trial per cell"
+    done_first = next(t.user_attrs["cell"] for t in first if t.state == TrialState.COMPLETE)
+    assert _trainings(tmp_path, done_first) == 1, "the finished cell was not trained again"
+    table = (tmp_path / "results" / "fixture.md").read_text()
+    assert table.count("| complete |") == 2
+
+
+def test_two_workers_split_a_grid_without_duplicates(tmp_path):
+    r1 = [0.04, 0.05, 0.06]
+    workers = [_driver(tmp_path, "0.04,0.05,0.06") for _ in range(2)]
+    assert [w.wait(timeout=600) for w in workers] == [0, 0]
+    trials = _trials(tmp_path, r1)
+    assert len(trials) == 3, [t.user_attrs.get("cell") for t in trials]
+    assert _completed_per_cell(trials) == Counter(cell_key({"r1": v}) for v in r1)
+    pids = {t.system_attrs["worker"]["pid"] for t in trials}
+    assert pids == {w.pid for w in workers}, "both workers took cells"
+
+
+def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path):
+    r1 = [0.01, 0.05]  # r1 = 0.01 < r2 = 0.03: riemann.fit exits with a config error
+    run(tmp_path, r1)
+    trials = {t.user_attrs["cell"]: t for t in _trials(tmp_path, r1)}
+    bad, good = trials[cell_key({"r1": 0.01})], trials[cell_key({"r1": 0.05})]
+    assert bad.state == TrialState.FAIL and "failed (exit status" in bad.user_attrs["error"]
+    assert good.state == TrialState.COMPLETE and good.value > 0
+    run(tmp_path, r1)  # a rerun retries the failed cell only
+    again = _trials(tmp_path, r1)
+    assert len(again) == 3 and _completed_per_cell(again) == Counter([cell_key({"r1": 0.05})])
+    assert "| 0.010 | fail |" in (tmp_path / "results" / "fixture.md").read_text()
