@@ -121,7 +121,7 @@ class RiEMannModule(L.LightningModule):
             / math.pi,
             "val/saliency_error": (out.saliency_point - target[:, :3, 3]).norm(dim=-1).mean(),
         }
-        self.log_dict(metrics, batch_size=bs, prog_bar=True)
+        self.log_dict(metrics, batch_size=bs, prog_bar=True, sync_dist=True)
 
     def configure_optimizers(self):
         h = self.hparams
