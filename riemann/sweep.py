@@ -368,7 +368,7 @@ def physics_sweep(
         for s, r in report["settings"].items():
             metrics[f"success_{s}"] = r["success_rate"]
             for stage, g in r["stages"].items():
-                if g["geodesic"]["mean"] is not None:
+                if math.isfinite(g["geodesic"]["mean"] or math.nan):  # the stage was reached
                     metrics[f"geodesic_{stage}_{s}"] = g["geodesic"]["mean"]
         metrics["success_mean"] = sum(metrics[f"success_{s}"] for s in settings) / len(settings)
         return metrics
@@ -397,7 +397,7 @@ def synthetic_sweep(
     fit_args: Callable[[Params], list[str]] = lambda p: [],
     data: Path = Path("outputs/sweeps/synthetic_data"),
     epochs: int = 3,
-    description: str = "",
+    description: str = "The synthetic fixture: a smoke run of the sweep machinery, in minutes.",
 ) -> Sweep:
     """A quick sweep on the synthetic fixture (``conf/recipe/synthetic.yaml``, ``epochs``
     epochs), scored by mean D_geo on 5 held-out synthetic scenes: the ``--quick`` mode of

@@ -29,7 +29,6 @@ def quick(args):
         {"seed": [0, 1]},
         lambda p: {},
         fit_args=lambda p: [f"--seed_everything={p['seed']}"],
-        description="The synthetic fixture, 2 cells: a smoke run of the sweep machinery.",
     )
 
 

@@ -31,7 +31,6 @@ def quick(args):
         {"demos": [2, 4]},
         lambda p: {},
         fit_args=demos,
-        description="The synthetic fixture, 2 cells: a smoke run of the sweep machinery.",
     )
 
 

@@ -26,7 +26,6 @@ def quick(args):
         "point_count_quick",
         {"points": [512, 1024]},
         budget,
-        description="The synthetic fixture, 2 cells: a smoke run of the sweep machinery.",
     )
 
 

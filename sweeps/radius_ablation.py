@@ -42,7 +42,6 @@ def quick(args):
         "radius_ablation_quick",
         {"r1": [0.03, 0.06], "r2": [0.03]},
         radii,
-        description="The synthetic fixture, 2 cells: a smoke run of the sweep machinery.",
     )
 
 

@@ -31,7 +31,6 @@ def quick(args):
         "saliency_ablation_quick",
         {"saliency": [True, False]},
         roi,
-        description="The synthetic fixture, 2 cells: a smoke run of the sweep machinery.",
     )
 
 

@@ -28,7 +28,6 @@ def quick(args):
         "type_l_ablation_quick",
         {"max_degree": [1, 2]},
         degree,
-        description="The synthetic fixture, 2 cells: a smoke run of the sweep machinery.",
     )
 
 

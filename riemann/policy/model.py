@@ -298,11 +298,16 @@ class RiEMannPolicy(nn.Module):
 
     @torch.no_grad()
     def predict(self, xyz: np.ndarray, rgb: np.ndarray) -> dict[str, np.ndarray | None]:
-        """Pose (4x4) and direction ((3,) or None) for one raw scene given as numpy arrays."""
+        """Pose (4x4), direction ((3,) or None) and phi's saliency point ((3,)) for one raw
+        scene given as numpy arrays."""
         check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
         xyz, rgb = self.preprocess(xyz, rgb)
         param = next(self.parameters())
         to = dict(dtype=param.dtype, device=param.device)
         out = self([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
         direction = out.direction[0].cpu().double().numpy() if out.direction is not None else None
-        return {"pose": out.pose[0].cpu().double().numpy(), "direction": direction}
+        return {
+            "pose": out.pose[0].cpu().double().numpy(),
+            "direction": direction,
+            "saliency_point": out.saliency_point[0].cpu().double().numpy(),
+        }

@@ -1,0 +1,52 @@
+"""``python -m riemann.predict --checkpoint CKPT --cloud FILE [--out pose.json]``: one pose.
+
+``FILE`` is a scene in the world frame: ``.npz`` (``xyz``, ``rgb``), ``.ply``, ``.pcd`` or
+an RGB-D capture description ``.json`` (:mod:`riemann.data.clouds`). Prints and writes
+``{"pose": 4x4, "direction": [3] or null, "saliency_point": [3], "seconds": s}``, where
+``seconds`` is the policy's time (pre-processing and networks, the file read excluded).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from riemann.data.clouds import read_cloud
+from riemann.files import write_json
+
+
+def prediction_json(prediction: dict, seconds: float) -> dict:
+    """A :meth:`RiEMannPolicy.predict` result as plain JSON values."""
+    direction = prediction["direction"]
+    return {
+        "pose": prediction["pose"].tolist(),
+        "direction": None if direction is None else direction.tolist(),
+        "saliency_point": prediction["saliency_point"].tolist(),
+        "seconds": seconds,
+    }
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(
+        prog="python -m riemann.predict", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--checkpoint", type=Path, required=True)
+    ap.add_argument("--cloud", type=Path, required=True)
+    ap.add_argument("--out", type=Path, help="also write the JSON here")
+    args = ap.parse_args(argv)
+    from riemann.policy import RiEMannPolicy
+
+    xyz, rgb = read_cloud(args.cloud)
+    policy = RiEMannPolicy.load(args.checkpoint)
+    t0 = time.perf_counter()
+    result = prediction_json(policy.predict(xyz, rgb), time.perf_counter() - t0)
+    print(json.dumps(result, indent=2))
+    if args.out is not None:
+        write_json(args.out, result)
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,110 @@
+"""``python -m riemann.serve --checkpoints pick=A.ckpt place=B.ckpt [--port 8000]``: poses
+over HTTP for a robot process.
+
+FastAPI on uvicorn: the request is a typed JSON contract whose validation errors name the
+field, the robot side needs nothing but an HTTP client (no generated stubs, as gRPC would
+need), and ``/docs`` describes the API. Endpoints:
+
+- ``GET /health``: ``{"status": "ok", "stages": [...], "queue_limit": n}``;
+- ``POST /predict/{stage}`` with ``{"xyz": [[x, y, z], ...], "rgb": [[r, g, b], ...]}``
+  (world frame, metres; ``rgb`` in [0, 1] or 0-255, optional: grey) returns ``{"pose":
+  4x4, "direction": [3] or null, "saliency_point": [3], "seconds": s}``.
+
+Bad input gets a 4xx and a message that names the field, never a crash: 404 for a stage
+without a checkpoint, 422 for a body that is not such a cloud (wrong shape, NaN, empty, too
+few points), 413 for more than ``MAX_POINTS`` points. Each stage's model answers one request
+at a time; at most ``queue_limit`` more wait for it (8 by default), and a request beyond
+that gets 503 at once, so a stalled client cannot pile up work.
+"""
+
+import argparse
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from fastapi import FastAPI, HTTPException
+from pydantic import BaseModel, Field
+
+MAX_POINTS = 500_000
+
+
+class Cloud(BaseModel):
+    """The request body: one scene cloud."""
+
+    xyz: list[list[float]] = Field(description="(N, 3) points, world frame, metres")
+    rgb: list[list[float]] | None = Field(None, description="(N, 3) colours, [0, 1] or 0-255")
+
+
+def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8) -> FastAPI:
+    """The FastAPI application serving one policy per stage."""
+    from riemann.policy import RiEMannPolicy
+    from riemann.predict import prediction_json
+
+    if not checkpoints:
+        raise ValueError("serve: give at least one STAGE=CKPT")
+    policies = {stage: RiEMannPolicy.load(path) for stage, path in checkpoints.items()}
+    locks = {stage: threading.Lock() for stage in policies}
+    slots = {stage: threading.BoundedSemaphore(queue_limit + 1) for stage in policies}
+
+    app = FastAPI(title="RiEMann policy server")
+
+    @app.get("/health")
+    def health() -> dict:
+        return {"status": "ok", "stages": sorted(policies), "queue_limit": queue_limit}
+
+    @app.post("/predict/{stage}")
+    def predict(stage: str, cloud: Cloud) -> dict:
+        if stage not in policies:
+            raise HTTPException(
+                404, f"stage {stage!r} has no checkpoint; served: {sorted(policies)}"
+            )
+        if len(cloud.xyz) > MAX_POINTS:
+            raise HTTPException(413, f"xyz: {len(cloud.xyz)} points, at most {MAX_POINTS}")
+        xyz = _array(cloud.xyz, "xyz")
+        rgb = np.full_like(xyz, 0.5) if cloud.rgb is None else _array(cloud.rgb, "rgb")
+        if rgb.max(initial=0) > 1:
+            rgb = rgb / 255.0
+        if not slots[stage].acquire(blocking=False):
+            raise HTTPException(503, f"stage {stage!r}: {queue_limit} requests already wait")
+        try:
+            with locks[stage]:
+                t0 = time.perf_counter()
+                try:
+                    out = policies[stage].predict(xyz, rgb)
+                except ValueError as e:  # the policy's own checks: range, too few points
+                    raise HTTPException(422, str(e)) from e
+                return prediction_json(out, time.perf_counter() - t0)
+        finally:
+            slots[stage].release()
+
+    def _array(rows: list[list[float]], field: str) -> np.ndarray:
+        if not rows or any(len(r) != 3 for r in rows):
+            raise HTTPException(422, f"{field}: expected a non-empty list of [x, y, z] triples")
+        array = np.asarray(rows, dtype=np.float64)
+        if not np.isfinite(array).all():
+            raise HTTPException(422, f"{field}: NaN or infinite values")
+        return array
+
+    return app
+
+
+def main(argv: list[str] | None = None) -> None:
+    import uvicorn
+
+    from riemann.evaluate import parse_checkpoints
+
+    ap = argparse.ArgumentParser(
+        prog="python -m riemann.serve", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--checkpoints", nargs="+", required=True, metavar="STAGE=CKPT")
+    ap.add_argument("--host", default="127.0.0.1")
+    ap.add_argument("--port", type=int, default=8000)
+    ap.add_argument("--queue-limit", type=int, default=8, help="requests waiting per model")
+    args = ap.parse_args(argv)
+    app = create_app(parse_checkpoints(args.checkpoints), args.queue_limit)
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+
+
+if __name__ == "__main__":
+    main()
