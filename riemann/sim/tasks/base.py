@@ -251,7 +251,7 @@ class Task:
         rel = np.linalg.inv(self.gripper.tcp_pose()) @ to_matrix(target.pose)
         self.gripper.teleport(tcp)
         body = physx_body(target)
-        body.set_pose(to_sapien(tcp @ rel))
+        body.set_entity_pose(to_sapien(tcp @ rel))
         body.set_linear_velocity([0, 0, 0])
         body.set_angular_velocity([0, 0, 0])
         self.gripper.step(20)
