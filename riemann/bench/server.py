@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import socket
 import subprocess
@@ -112,7 +113,7 @@ def drive(url: str, stage: str, requests_total: int, clients: int) -> dict:
     status codes."""
     bodies = [json.dumps(scene(i)) for i in range(8)]
 
-    def one(i: int) -> tuple[float, int]:
+    def one(i: int) -> tuple[float, int, float]:
         t0 = time.perf_counter()
         r = requests.post(
             f"{url}/predict/{stage}",
@@ -121,7 +122,7 @@ def drive(url: str, stage: str, requests_total: int, clients: int) -> dict:
             headers={"content-type": "application/json"},
         )
         ok = r.status_code == 200 and len(r.json()["pose"]) == 4
-        return time.perf_counter() - t0, 0 if ok else 1
+        return time.perf_counter() - t0, 0 if ok else 1, r.json()["seconds"] if ok else math.nan
 
     one(0)  # warm-up: the first call builds or loads the fused kernel
     t0 = time.perf_counter()
@@ -137,6 +138,7 @@ def drive(url: str, stage: str, requests_total: int, clients: int) -> dict:
         "failed": sum(r[1] for r in results),
         "p50_s": float(np.percentile(latencies, 50)),
         "p99_s": float(np.percentile(latencies, 99)),
+        "predict_s_median": float(np.nanmedian([r[2] for r in results])),
         "throughput_per_s": requests_total / wall,
         "malformed": malformed,
         "alive_after": health,
@@ -152,7 +154,8 @@ def report(result: dict, checkpoint: str) -> str:
         "inference at a time per model.\n\n"
         f"- failed requests: {result['failed']}\n"
         f"- latency p50 {result['p50_s']:.3f} s, p99 {result['p99_s']:.3f} s (queueing "
-        "included)\n"
+        f"included); the policy's own time per request, median "
+        f"{result['predict_s_median']:.3f} s\n"
         f"- throughput {result['throughput_per_s']:.2f} requests/s\n"
         f"- server alive after the malformed requests: {result['alive_after']}\n\n"
         "| malformed request | status |\n|---|---|\n" + rows + "\n"
