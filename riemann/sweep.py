@@ -265,7 +265,9 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, sweep: Sweep, out: Path)
 
 # -- the table -------------------------------------------------------------------------
 def _fmt(v: Any) -> str:
-    return f"{v:.3f}" if isinstance(v, float) else str(v)
+    if isinstance(v, float):
+        return f"{v:.3f}" if math.isfinite(v) else "-"  # NaN: a stage no episode reached
+    return str(v)
 
 
 def write_table(study: optuna.Study, sweep: Sweep, results: Path) -> Path:
