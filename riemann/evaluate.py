@@ -51,7 +51,7 @@ def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], n
     cloud = ([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
     target = torch.as_tensor(demo.pose, **to)[None]
     t = target[:, :3, 3]
-    ref = policy.reference_point(cloud[0], t)  # the target, or with anchor: true the anchor
+    ref = policy.reference_point(cloud[0], target)  # the target, or with anchor: true the anchor
     with torch.no_grad():
         full = policy(*cloud)
         true_roi = policy(*cloud, teacher=TeacherForcing(roi_center=ref))

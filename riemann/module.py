@@ -21,6 +21,8 @@ from riemann.policy import (
 )
 from riemann.policy.config import build_config
 
+ANCHOR_STEPS = 2  # re-anchorings of the query point: the spread settles after one
+
 
 def _plain(value: Any) -> Any:
     """Tuples to lists, recursively, so the configuration reads back from YAML as written."""
@@ -74,21 +76,32 @@ class RiEMannModule(L.LightningModule):
         checkpoint["policy_config"] = _plain(self.policy.config.to_dict())
 
     def on_train_start(self) -> None:
-        """With ``anchor: true``, t_o from the training demos in closed form (their mean of
-        R^T (t - a)) before the first step: a constant of the task, not a weight to learn."""
-        if self.policy.config.anchor:
-            dataset = self.trainer.train_dataloader.dataset
-            items = [dataset[i] for i in range(len(dataset))]
-            pose = torch.stack([it["pose"] for it in items])
-            R, t = pose[:, :3, :3], pose[:, :3, 3]
-            a = self.policy.reference_point([it["xyz"].to(t.dtype) for it in items], t)
-            offset = (R.transpose(-1, -2) @ (t - a)[..., None])[..., 0].mean(0)
-            self.policy.anchor_offset.copy_(offset)
+        """With ``anchor: true``, the anchor's query point c and the offset t_o from the
+        training demos before the first step (constants of the task, not weights): c is
+        the median over the demos of R^T (a - t), re-anchored ``ANCHOR_STEPS`` times from
+        the point nearest the target itself, and t_o their mean of R^T (t - a)."""
+        if not self.policy.config.anchor:
+            return
+        dataset = self.trainer.train_dataloader.dataset
+        items = [dataset[i] for i in range(len(dataset))]
+        pose = torch.stack([it["pose"] for it in items])
+        R_T, t = pose[:, :3, :3].transpose(-1, -2), pose[:, :3, 3]
+        xyz = [it["xyz"].to(t.dtype) for it in items]
+
+        def in_gripper(v: torch.Tensor) -> torch.Tensor:
+            return (R_T @ v[..., None])[..., 0]
+
+        self.policy.anchor_query.zero_()
+        for _ in range(ANCHOR_STEPS):
+            a = self.policy.reference_point(xyz, pose)
+            self.policy.anchor_query.copy_(in_gripper(a - t).median(0).values)
+        a = self.policy.reference_point(xyz, pose)
+        self.policy.anchor_offset.copy_(in_gripper(t - a).mean(0))
 
     def reference_point(self, batch: dict[str, Any]) -> torch.Tensor:
         """(B, 3) the ground-truth centre and label of phi and psi1: the target's
-        translation, or with ``anchor: true`` each cloud's point nearest it."""
-        return self.policy.reference_point(batch["xyz"], batch["pose"][:, :3, 3])
+        translation, or with ``anchor: true`` each cloud's anchor."""
+        return self.policy.reference_point(batch["xyz"], batch["pose"])
 
     def forward(self, batch: dict[str, Any], teacher: TeacherForcing | None = None) -> PolicyOutput:
         return self.policy(batch["xyz"], batch["rgb"], teacher=teacher)

@@ -168,3 +168,21 @@ def test_anchor_offset_turns_with_the_gripper_and_reloads(tmp_path, generator):
     loaded = RiEMannPolicy.load(tmp_path / "anchor.ckpt")
     assert loaded.config.anchor
     assert torch.allclose(loaded.anchor_offset.double(), policy.anchor_offset)
+
+
+def test_the_anchor_is_the_point_nearest_the_query_and_moves_with_the_scene(generator):
+    policy = RiEMannPolicy.from_yaml("conf/model/cpu.yaml", {"anchor": True}).double()
+    policy.anchor_query.copy_(torch.tensor([0.0, 0.1, 0.0]))
+    xyz = torch.rand(300, 3, generator=generator, dtype=torch.float64)
+    target = random_pose(1, generator=generator)[0].double()
+    query = target[:3, 3] + target[:3, :3] @ policy.anchor_query
+    anchor = policy.reference_point([xyz], target[None])[0]
+    assert torch.equal(anchor, xyz[(xyz - query).norm(dim=-1).argmin()])
+    g = random_pose(1, translation_scale=0.5, generator=generator)[0].double()
+    moved = policy.reference_point([apply(g, xyz)], (g @ target)[None])[0]
+    assert torch.allclose(moved, g[:3, :3] @ anchor + g[:3, 3], atol=1e-12)
+
+
+def test_an_anchor_checkpoint_from_before_the_query_point_loads_with_c_zero():
+    policy = RiEMannPolicy.load("results/checkpoints/mug_on_rack/place.ckpt")
+    assert policy.config.anchor and torch.equal(policy.anchor_query, torch.zeros(3))

@@ -17,12 +17,14 @@ centred on psi1's translation instead of phi's point, since psi2 learns from ROI
 on the target and its fields depend on where the ROI's border is.
 
 ``anchor: true`` is for targets off the cloud (a place stage's hand, about 13 cm from
-every point): phi and psi1 aim at an anchor, the cloud point nearest the target in
-training, and the translation is psi1's point plus the rotated constant
-``anchor_offset`` t_o, fixed in the gripper frame (the demos' mean of R^T (t - a), set by
-the training module): t = a_hat + R_hat t_o, the paper's per-task offset stated
-equivariantly. psi2's ROI and pooling are then centred on the anchor, which lies on the
-cloud.
+every point): phi and psi1 aim at an anchor a, a cloud point, and the translation is
+psi1's point plus the rotated constant ``anchor_offset`` t_o: t = a_hat + R_hat t_o, the
+paper's per-task offset stated equivariantly. In training the anchor is the cloud point
+nearest t + R c, with ``anchor_query`` c a constant of the task in the gripper frame; the
+training module sets c and t_o from the demos. The point nearest the target itself (c = 0)
+jumps between parts of a receiver 13 cm away (6 cm of spread on the rack), the point
+nearest a query on the receiver's surface does not (4 mm). psi2's ROI and pooling are
+centred on the anchor, which lies on the cloud.
 
 Every step uses positions only through distances or softmax-weighted means, so the whole
 policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted pose moves by ``g``.
@@ -159,8 +161,9 @@ class RiEMannPolicy(nn.Module):
         self.orientation = build_backbone(
             kind, INPUT_IRREPS, vector_irreps(self.num_vectors), config.orientation
         )
-        if config.anchor:  # t_o in the gripper frame; a buffer, so checkpoints carry it
+        if config.anchor:  # t_o and c in the gripper frame; buffers, so checkpoints carry them
             self.register_buffer("anchor_offset", torch.zeros(3))
+            self.register_buffer("anchor_query", torch.zeros(3))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -184,17 +187,21 @@ class RiEMannPolicy(nn.Module):
             raise ValueError(f"{source}: not a RiEMann training checkpoint ({e})") from e
         policy = cls(config)
         prefix = "policy."
-        policy.load_state_dict(
-            {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
-        )
+        weights = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+        if config.anchor:  # written before the query point: the anchor nearest the target
+            weights.setdefault("anchor_query", torch.zeros(3))
+        policy.load_state_dict(weights)
         return policy.eval()
 
     def reference_point(self, xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
-        """(B, 3) the true point phi and psi1 aim at for targets ``target`` (B, 3): the
-        target itself, or with ``anchor: true`` each cloud's point nearest it."""
+        """(B, 3) the true point phi and psi1 aim at for target poses ``target`` (B, 4, 4):
+        the target's translation t, or with ``anchor: true`` each cloud's point nearest
+        t + R c (c: ``anchor_query``)."""
+        t = target[:, :3, 3]
         if not self.config.anchor:
-            return target
-        return nearest_points(xyz, target.to(xyz[0].dtype)).to(target.dtype)
+            return t
+        query = t + target[:, :3, :3] @ self.anchor_query.to(t.dtype)
+        return nearest_points(xyz, query.to(xyz[0].dtype)).to(t.dtype)
 
     # ------------------------------------------------------------------ inference
     def forward(
