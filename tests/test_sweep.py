@@ -90,3 +90,25 @@ def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path):
     again = _trials(tmp_path, r1)
     assert len(again) == 3 and _completed_per_cell(again) == Counter([cell_key({"r1": 0.05})])
     assert "| 0.010 | fail |" in (tmp_path / "results" / "fixture.md").read_text()
+
+
+def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrides():
+    import json as json_
+
+    sys.path.insert(0, str(ROOT / "sweeps"))
+    import radius_ablation
+
+    class Args:
+        episodes = 2
+
+    sweep = radius_ablation.full(Args())
+    assert len(sweep.cells()) == 15 and sweep.objective == "success_mean"
+    stages = sweep.train({"r1": 0.12, "r2": 0.02})
+    assert set(stages) == {"pick", "place"}
+    place = stages["place"]
+    assert place[place.index("--config") + 1].endswith("sim_anchor.yaml")
+    overrides = json_.loads(
+        next(a for a in place if a.startswith("--model.model_overrides=")).split("=", 1)[1]
+    )
+    assert overrides["anchor"] is True and overrides["saliency"]["layers"] == 3, "the recipe's own"
+    assert (overrides["r1"], overrides["r2"]) == (0.12, 0.02), "and the cell's"
