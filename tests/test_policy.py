@@ -183,6 +183,12 @@ def test_the_anchor_is_the_point_nearest_the_query_and_moves_with_the_scene(gene
     assert torch.allclose(moved, g[:3, :3] @ anchor + g[:3, 3], atol=1e-12)
 
 
-def test_an_anchor_checkpoint_from_before_the_query_point_loads_with_c_zero():
-    policy = RiEMannPolicy.load("results/checkpoints/mug_on_rack/place.ckpt")
+def test_an_anchor_checkpoint_from_before_the_query_point_loads_with_c_zero(tmp_path):
+    module = RiEMannModule("conf/model/cpu.yaml", {"anchor": True})
+    module.policy.anchor_query.fill_(0.05)
+    checkpoint = {"state_dict": module.state_dict()}
+    module.on_save_checkpoint(checkpoint)
+    del checkpoint["state_dict"]["policy.anchor_query"]  # as written before the query point
+    torch.save(checkpoint, tmp_path / "old.ckpt")
+    policy = RiEMannPolicy.load(tmp_path / "old.ckpt")
     assert policy.config.anchor and torch.equal(policy.anchor_query, torch.zeros(3))
