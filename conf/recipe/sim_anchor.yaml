@@ -1,11 +1,13 @@
 # Stages whose target lies off the cloud (over conf/recipe/sim_pick.yaml): the place
 # stages (the hand ~13 cm from every cloud point) and the faucet's push pose (the closed
-# fingers 1.3 cm beside the lever). phi and psi1 aim at the cloud point nearest the target
+# fingers 1.3 cm beside the lever). phi and psi1 aim at an anchor, a cloud point near the target
 # (a point of the rack's top peg, the shelf, the lever's side) and the translation adds the
 # demos' gripper-frame offset (conf/model/sim.yaml, riemann/policy/model.py). A
 # softmax-weighted mean of surface points cannot reach a point in free space: on the
 # faucet the pick recipe's push pose sat 1.4 cm into the lever (0 of 20 grasps in physics),
-# this one 0.5 cm off (17 of 20); see results/tables/ and results/eval/.
+# this one 0.5-0.7 cm off (7 and 17 of 20 in two trainings); see results/tables/. The anchor
+# of a demo is the cloud point nearest t + R c, c a constant query set from the demos
+# (riemann/module.py), so that it is the same point of the receiver in every demo.
 model:
   model_config: conf/model/sim.yaml
   model_overrides:
