@@ -68,6 +68,19 @@ class TaskPreset:
             seed=int(evaluation.get("seed", TEST_SEED_START)),
         )
 
+    def fit_args(self, stage: str, data: Path) -> list[str]:
+        """The ``riemann.fit`` arguments that train ``stage`` on this preset's demos."""
+        return [
+            "--config",
+            str(self.recipes[stage]),
+            f"--data.root={data}",
+            f"--data.task={self.task}",
+            f"--data.stage={stage}",
+            f"--data.setting={self.demo_setting}",
+            f"--data.episodes={self.demo_episodes}",
+            "--data.synthetic_episodes=0",
+        ]
+
 
 def shipped_checkpoint(task: str, stage: str, results: Path = RESULTS) -> Path:
     return results / "checkpoints" / task / f"{stage}.ckpt"
@@ -91,19 +104,8 @@ def train_stage(
     root = work / preset.task / stage
     if retrain and root.exists():
         shutil.rmtree(root)
-    args = [
-        "--config",
-        str(preset.recipes[stage]),
-        f"--data.root={data}",
-        f"--data.task={preset.task}",
-        f"--data.stage={stage}",
-        f"--data.setting={preset.demo_setting}",
-        f"--data.episodes={preset.demo_episodes}",
-        "--data.synthetic_episodes=0",
-        *fit_args,
-    ]
     print(f"training {preset.task}/{stage}", flush=True)
-    run = fit_in_subprocess(args, root)
+    run = fit_in_subprocess([*preset.fit_args(stage, data), *fit_args], root)
     with atomic_write(target, binary=True) as f:
         f.write(run.checkpoint.read_bytes())
     record = {

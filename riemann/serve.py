@@ -22,7 +22,6 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 from fastapi import FastAPI, HTTPException
 from pydantic import BaseModel, Field
 
@@ -38,6 +37,7 @@ class Cloud(BaseModel):
 
 def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8) -> FastAPI:
     """The FastAPI application serving one policy per stage."""
+    from riemann.data.clouds import checked_cloud
     from riemann.policy import RiEMannPolicy
     from riemann.predict import prediction_json
 
@@ -61,10 +61,10 @@ def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8) -> Fast
             )
         if len(cloud.xyz) > MAX_POINTS:
             raise HTTPException(413, f"xyz: {len(cloud.xyz)} points, at most {MAX_POINTS}")
-        xyz = _array(cloud.xyz, "xyz")
-        rgb = np.full_like(xyz, 0.5) if cloud.rgb is None else _array(cloud.rgb, "rgb")
-        if rgb.max(initial=0) > 1:
-            rgb = rgb / 255.0
+        try:
+            xyz, rgb = checked_cloud(cloud.xyz, cloud.rgb, "request")
+        except ValueError as e:  # ragged rows, wrong shape, NaN, colours out of range
+            raise HTTPException(422, str(e)) from e
         if not slots[stage].acquire(blocking=False):
             raise HTTPException(503, f"stage {stage!r}: {queue_limit} requests already wait")
         try:
@@ -77,14 +77,6 @@ def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8) -> Fast
                 return prediction_json(out, time.perf_counter() - t0)
         finally:
             slots[stage].release()
-
-    def _array(rows: list[list[float]], field: str) -> np.ndarray:
-        if not rows or any(len(r) != 3 for r in rows):
-            raise HTTPException(422, f"{field}: expected a non-empty list of [x, y, z] triples")
-        array = np.asarray(rows, dtype=np.float64)
-        if not np.isfinite(array).all():
-            raise HTTPException(422, f"{field}: NaN or infinite values")
-        return array
 
     return app
 

@@ -272,14 +272,11 @@ def _fmt(v: Any) -> str:
 
 def write_table(study: optuna.Study, sweep: Sweep, results: Path) -> Path:
     """``<results>/<name>.md`` and ``.csv``: one row per cell, its latest trial's state."""
-    latest: dict[str, optuna.trial.FrozenTrial] = {}
+    latest: dict[str, optuna.trial.FrozenTrial] = {}  # a cell's finished trial, else its last
     for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number):
-        if (
-            t.state == TrialState.COMPLETE
-            or cell_key(_params_of(t)) not in latest
-            or (latest[cell_key(_params_of(t))].state != TrialState.COMPLETE)
-        ):
-            latest[cell_key(_params_of(t))] = t
+        key = cell_key(_params_of(t))
+        if key not in latest or latest[key].state != TrialState.COMPLETE:
+            latest[key] = t
     header = [*sweep.grid, "state", *sweep.columns, "train min", "note"]
     rows = []
     for params in sweep.cells():
@@ -339,14 +336,7 @@ def physics_sweep(
             return {}
         return {
             stage: [
-                "--config",
-                str(recipe),
-                f"--data.root={data}",
-                f"--data.task={task}",
-                f"--data.stage={stage}",
-                f"--data.setting={preset.demo_setting}",
-                f"--data.episodes={preset.demo_episodes}",
-                "--data.synthetic_episodes=0",
+                *preset.fit_args(stage, data),
                 "--model.model_overrides="
                 + json.dumps(deep_merge(_recipe_overrides(recipe), overrides(params))),
                 *fit_args(params),
@@ -463,7 +453,7 @@ def work(
         if run_trial(study, trial, sweep, out):
             completed += 1
         else:
-            failed.add(cell_key(_params_of(study._storage.get_trial(trial._trial_id))))
+            failed.add(trial.user_attrs["cell"])
         write_table(study, sweep, results)
     write_table(study, sweep, results)
     return completed

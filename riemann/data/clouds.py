@@ -32,7 +32,9 @@ def _grey(n: int, source: str) -> np.ndarray:
     return np.full((n, 3), GREY, dtype=np.float32)
 
 
-def _checked(xyz, rgb, source: str) -> tuple[np.ndarray, np.ndarray]:
+def checked_cloud(xyz, rgb, source: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(xyz float64, rgb float32 in [0, 1])`` from a user's arrays: 8-bit colours scaled,
+    no colours made grey (with a warning); a ValueError naming ``source`` and the field."""
     xyz = np.asarray(xyz, dtype=np.float64)
     if xyz.ndim != 2 or xyz.shape[1] != 3 or len(xyz) == 0:
         raise ValueError(f"{source}: xyz must be a non-empty (N, 3) array, got {xyz.shape}")
@@ -58,13 +60,13 @@ def read_cloud(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         with np.load(path, allow_pickle=False) as data:
             if "xyz" not in data:
                 raise ValueError(f"{path}: expected an array 'xyz' (N, 3), found {list(data)}")
-            return _checked(data["xyz"], data.get("rgb"), str(path))
+            return checked_cloud(data["xyz"], data.get("rgb"), str(path))
     if suffix in (".ply", ".pcd"):
         cloud = o3d.io.read_point_cloud(str(path))
         if not cloud.has_points():
             raise ValueError(f"{path}: not a point cloud open3d can read, or no points")
         rgb = np.asarray(cloud.colors) if cloud.has_colors() else None
-        return _checked(np.asarray(cloud.points), rgb, str(path))
+        return checked_cloud(np.asarray(cloud.points), rgb, str(path))
     if suffix == ".json":
         return fuse_rgbd(read_capture(path))
     raise ValueError(f"{path}: unknown cloud format {suffix!r}; expected one of {CLOUD_SUFFIXES}")
@@ -75,7 +77,7 @@ def write_cloud(path: str | Path, xyz: np.ndarray, rgb: np.ndarray) -> Path:
     from riemann.files import atomic_write
 
     path = Path(path)
-    xyz, rgb = _checked(xyz, rgb, str(path))
+    xyz, rgb = checked_cloud(xyz, rgb, str(path))
     suffix = path.suffix.lower()
     if suffix == ".npz":
         with atomic_write(path, binary=True) as f:
@@ -177,7 +179,7 @@ def fuse_rgbd(frames: list[RGBDFrame]) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"{frames[0].name}...: no valid depth pixel in any frame")
     colours = [p[1] for p in parts]
     rgb = None if any(c is None for c in colours) else np.concatenate(colours)
-    return _checked(xyz, rgb, frames[0].name)
+    return checked_cloud(xyz, rgb, frames[0].name)
 
 
 def _image(path: Path) -> np.ndarray:
