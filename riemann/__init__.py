@@ -13,6 +13,8 @@ _LAZY = {
     "PolicyConfig": "riemann.policy",
     "PolicyOutput": "riemann.policy",
     "RiEMannPolicy": "riemann.policy",
+    "PointNetPolicy": "riemann.policy",
+    "load_policy": "riemann.policy",
     "geometry": "riemann.geometry",
 }
 

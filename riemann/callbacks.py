@@ -60,14 +60,14 @@ class HeldOutSummary(L.Callback):
             return
         from riemann.demos import generate
         from riemann.evaluate import evaluate_demos, summary_line
-        from riemann.policy import RiEMannPolicy
+        from riemann.policy import load_policy
 
         dm = trainer.datamodule
         h = dm.hparams
         ckpt = best_checkpoint(trainer)
         if ckpt is None:
             return
-        policy = RiEMannPolicy.load(ckpt)
+        policy = load_policy(ckpt)
         lines = [f"\nbest checkpoint: {ckpt}"]
         for setting in self.settings:
             root = Path(h.root) / "held_out"

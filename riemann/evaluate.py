@@ -31,12 +31,12 @@ from tqdm import tqdm
 from riemann.data.demo import Demo, list_demos, read_demo
 from riemann.files import write_json
 from riemann.geometry import geodesic_distance, rotation_angle
-from riemann.policy import RiEMannPolicy, TeacherForcing
+from riemann.policy import TeacherForcing, TrainedPolicy, load_policy
 
 
-def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], np.ndarray]:
+def stage_errors(policy: TrainedPolicy, demo: Demo) -> tuple[dict[str, float], np.ndarray]:
     """Where a prediction goes wrong: each stage's error, alone and given true inputs,
-    and the predicted pose (4x4, what :meth:`RiEMannPolicy.predict` returns).
+    and the predicted pose (4x4, what ``policy.predict`` returns).
 
     ``saliency_error`` (phi's point, metres, from the point it aims at: the target or,
     with ``anchor: true``, the anchor); ``translation_error`` and
@@ -44,6 +44,7 @@ def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], n
     the ROI around the true point, the anchor for ``anchor: true``) and
     ``rotation_error_deg_true_pool`` (psi2 pooled at the true point): the gap between a
     stage's error and its given-true-input error is what the stage before it costs.
+    The last two only for a policy with ``teacher_forcing`` (RiEMann, not the baseline).
     """
     xyz, rgb = policy.preprocess(demo.xyz, demo.rgb)
     param = next(policy.parameters())
@@ -51,11 +52,14 @@ def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], n
     cloud = ([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
     target = torch.as_tensor(demo.pose, **to)[None]
     t = target[:, :3, 3]
-    ref = policy.reference_point(cloud[0], target)  # the target, or with anchor: true the anchor
+    forced = policy.teacher_forcing
+    # the target, or with anchor: true the anchor
+    ref = policy.reference_point(cloud[0], target) if forced else t
     with torch.no_grad():
         full = policy(*cloud)
-        true_roi = policy(*cloud, teacher=TeacherForcing(roi_center=ref))
-        true_pool = policy(*cloud, teacher=TeacherForcing.on(ref, pool=True))
+        if forced:
+            true_roi = policy(*cloud, teacher=TeacherForcing(roi_center=ref))
+            true_pool = policy(*cloud, teacher=TeacherForcing.on(ref, pool=True))
 
     def degrees(out) -> float:
         return float(rotation_angle(target[0, :3, :3], out.rotation[0])) * 180 / np.pi
@@ -64,17 +68,19 @@ def stage_errors(policy: RiEMannPolicy, demo: Demo) -> tuple[dict[str, float], n
         return float((point[0] - true[0]).norm())
 
     pose = full.pose[0].double().cpu().numpy()
-    return {
+    errors = {
         "geodesic": float(geodesic_distance(demo.pose, pose)),
         "saliency_error": metres(full.saliency_point, ref),
         "translation_error": metres(full.translation),
         "rotation_error_deg": degrees(full),
-        "translation_error_true_roi": metres(true_roi.translation),
-        "rotation_error_deg_true_pool": degrees(true_pool),
-    }, pose
+    }
+    if forced:
+        errors["translation_error_true_roi"] = metres(true_roi.translation)
+        errors["rotation_error_deg_true_pool"] = degrees(true_pool)
+    return errors, pose
 
 
-def evaluate_demos(policy: RiEMannPolicy, directory: str | Path) -> dict:
+def evaluate_demos(policy: TrainedPolicy, directory: str | Path) -> dict:
     """Per-episode geodesic distance and :func:`stage_errors`; means over the folder.
 
     The first episode's scene and poses are kept under ``"example"`` for figures.
@@ -98,17 +104,16 @@ def evaluate_demos(policy: RiEMannPolicy, directory: str | Path) -> dict:
 
 
 def summary_line(r: dict) -> str:
-    """One line of an :func:`evaluate_demos` result: the means, stage by stage."""
-    cm = {
-        k: 100 * r[f"mean_{k}"]
-        for k in ("saliency_error", "translation_error", "translation_error_true_roi")
-    }
+    """One line of an :func:`evaluate_demos` result: the means, stage by stage (with the
+    given-true-input errors where the policy has them)."""
+    roi, pool = "mean_translation_error_true_roi", "mean_rotation_error_deg_true_pool"
     return (
         f"{len(r['episodes'])} episodes, mean geodesic {r['mean_geodesic']:.4f}; "
-        f"saliency {cm['saliency_error']:.1f} cm, translation {cm['translation_error']:.1f} "
-        f"cm ({cm['translation_error_true_roi']:.1f} with the true ROI), rotation "
-        f"{r['mean_rotation_error_deg']:.1f} deg "
-        f"({r['mean_rotation_error_deg_true_pool']:.1f} pooled at the true point)"
+        f"saliency {100 * r['mean_saliency_error']:.1f} cm, translation "
+        f"{100 * r['mean_translation_error']:.1f} cm"
+        + (f" ({100 * r[roi]:.1f} with the true ROI)" if roi in r else "")
+        + f", rotation {r['mean_rotation_error_deg']:.1f} deg"
+        + (f" ({r[pool]:.1f} pooled at the true point)" if pool in r else "")
     )
 
 
@@ -169,7 +174,7 @@ def main(argv: list[str] | None = None) -> dict:
         return report
     if not (args.checkpoint and args.demos):
         parser.error("give --task and --checkpoints (physics) or --checkpoint and --demos")
-    policy = RiEMannPolicy.load(args.checkpoint)
+    policy = load_policy(args.checkpoint)
     results = {str(d): evaluate_demos(policy, d) for d in args.demos}
     for d, r in results.items():
         print(f"{d}: {summary_line(r)}")

@@ -22,7 +22,8 @@ from lightning.pytorch.loggers import CSVLogger, Logger, WandbLogger
 from riemann.callbacks import RecordDemos
 from riemann.data.datamodule import RiEMannDataModule
 from riemann.module import RiEMannModule
-from riemann.policy.config import CONF_DIR, PolicyConfig
+from riemann.policy import policy_config_from_yaml
+from riemann.policy.config import CONF_DIR
 
 DEFAULT_ROOT = "outputs/fit"  # where outputs go without --trainer.default_root_dir
 # The trainer, then the embedded default's recipe; a --config given by the user goes on top.
@@ -31,7 +32,7 @@ DEFAULT_CONFIGS = (CONF_DIR / "fit.yaml", CONF_DIR / "recipe" / "sim_pick.yaml")
 
 def preprocess_of(model_config: str, model_overrides: dict | None) -> dict:
     """The pre-processing section of the model configuration, for the DataModule."""
-    return PolicyConfig.from_yaml(model_config, model_overrides).to_dict()["preprocess"]
+    return policy_config_from_yaml(model_config, model_overrides).to_dict()["preprocess"]
 
 
 class RiEMannCLI(LightningCLI):

@@ -49,9 +49,9 @@ def follow(
     turn_deg: float = 60.0,
 ) -> dict:
     """Move the target along the path, predict at every frame; per-frame records."""
-    from riemann.policy import RiEMannPolicy
+    from riemann.policy import load_policy
 
-    policy = RiEMannPolicy.load(checkpoint)
+    policy = load_policy(checkpoint)
     env = make(task, "T", seed)
     stage = stage or env.task.stages[0]
     body = physx_body(env.task.target_entity)

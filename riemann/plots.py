@@ -86,7 +86,8 @@ def plot_saliency(
     """What a policy saw and did on one scene: left, the whole pre-processed cloud coloured
     by phi's saliency weights; right, the points within ``zoom`` of the expert's target in
     their own colours, with the expert's (solid) and the predicted (dashed) gripper frames.
-    ``policy``: a :class:`riemann.policy.RiEMannPolicy`."""
+    ``policy``: any :data:`riemann.policy.TrainedPolicy` (the baseline's map lies over its
+    first level's centres)."""
     pts, col = policy.preprocess(xyz, rgb)
     param = next(policy.parameters())
     with torch.no_grad():
@@ -94,14 +95,15 @@ def plot_saliency(
             [torch.as_tensor(pts, dtype=param.dtype)], [torch.as_tensor(col, dtype=param.dtype)]
         )
     weights = torch.softmax(out.saliency_logits, 0).double().numpy()
+    on = out.points.xyz.double().numpy()  # the points the map lies over
     pred = out.pose[0].double().numpy()
     fig = plt.figure(figsize=(11, 5))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     order = np.argsort(weights)  # the salient points drawn last, on top
-    sc = ax.scatter(*pts[order].T, c=weights[order], cmap="viridis", s=2, depthshade=False)
+    sc = ax.scatter(*on[order].T, c=weights[order], cmap="viridis", s=2, depthshade=False)
     fig.colorbar(sc, ax=ax, shrink=0.6, label="saliency weight")
     ax.set_box_aspect(np.maximum(np.ptp(pts, axis=0), 1e-3))
-    ax.set_title(f"{title}\nsaliency over {len(pts)} points", fontsize=9)
+    ax.set_title(f"{title}\nsaliency over {len(on)} points", fontsize=9)
     ax = fig.add_subplot(1, 2, 2, projection="3d")
     draw_close_up(ax, pts, col, expert_pose, pred, zoom)
     d = float(geodesic_distance(expert_pose, pred))

@@ -36,10 +36,10 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--cloud", type=Path, required=True)
     ap.add_argument("--out", type=Path, help="also write the JSON here")
     args = ap.parse_args(argv)
-    from riemann.policy import RiEMannPolicy
+    from riemann.policy import load_policy
 
     xyz, rgb = read_cloud(args.cloud)
-    policy = RiEMannPolicy.load(args.checkpoint)
+    policy = load_policy(args.checkpoint)
     t0 = time.perf_counter()
     result = prediction_json(policy.predict(xyz, rgb), time.perf_counter() - t0)
     print(json.dumps(result, indent=2))

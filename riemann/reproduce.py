@@ -8,6 +8,11 @@ each stage's peak memory is its own), ship the best checkpoint to
 write ``results/tables/table{1_success,2_geodesic,3_cost}.{md,csv}`` from every task
 evaluated so far, beside the paper's numbers.
 
+``--policy pointnet2`` does the same for the non-equivariant baseline with the recipes of
+the preset's ``baselines`` section, on the same demos and test seeds; its checkpoints,
+evaluations and figures go under ``results/baselines/pointnet2/``, and its rows join the
+same tables (beside the paper's PerAct row).
+
 Resumable: a stage whose checkpoint is shipped is not trained again (``--retrain`` forces
 it), an interrupted training resumes from its ``last.ckpt``, and the evaluation skips the
 episodes it has finished.
@@ -23,44 +28,57 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import torch
 import yaml
 
 from riemann import paper
 from riemann.files import atomic_write, write_json, write_text
+from riemann.policy import POLICIES
 from riemann.policy.config import CONF_DIR, resolve_config_path
 from riemann.runs import fit_in_subprocess
 from riemann.sim import SETTINGS, STAGES, TASKS, TEST_SEED_START
 from riemann.tables import markdown_table, write_csv
 
 RESULTS = Path("results")
+POLICY = "riemann"  # the policy of the preset's ``stages``; ``baselines`` name the others
 
 
 @dataclass(frozen=True)
 class TaskPreset:
-    """``conf/tasks/<task>.yaml``: the recipe (a ``riemann.fit`` config) of each stage, the
-    demonstrations and the evaluation."""
+    """``conf/tasks/<task>.yaml``: the recipes (``riemann.fit`` configs, applied in order)
+    of each stage for one policy, the demonstrations and the evaluation."""
 
     task: str
-    recipes: dict[str, Path]
+    recipes: dict[str, tuple[Path, ...]]
     demo_setting: str = "T"
     demo_episodes: int = 10
     settings: tuple[str, ...] = SETTINGS
     episodes: int = 20
     seed: int = TEST_SEED_START
 
+    policy: str = POLICY
+
     @classmethod
-    def load(cls, task: str) -> TaskPreset:
+    def load(cls, task: str, policy: str = POLICY) -> TaskPreset:
+        """The preset of ``task`` for ``policy``: RiEMann's ``stages`` or a baseline's."""
         path = CONF_DIR / "tasks" / f"{task}.yaml"
         data = yaml.safe_load(path.read_text())
         if data.get("task") != task:
             raise ValueError(f"{path}: task must be {task!r}, got {data.get('task')!r}")
-        stages = data.get("stages") or {}
+        baselines = data.get("baselines") or {}
+        if policy != POLICY and policy not in baselines:
+            raise ValueError(
+                f"{path}: no recipes for policy {policy!r}; it has {[POLICY, *baselines]}"
+            )
+        key = "stages" if policy == POLICY else f"baselines.{policy}"
+        stages = (data.get("stages") if policy == POLICY else baselines[policy]) or {}
         if set(stages) != set(STAGES[task]):
-            raise ValueError(f"{path}: stages must be {list(STAGES[task])}, got {list(stages)}")
+            raise ValueError(f"{path}: {key} must be {list(STAGES[task])}, got {list(stages)}")
         demos, evaluation = data.get("demos", {}), data.get("evaluation", {})
         return cls(
             task=task,
-            recipes={s: resolve_config_path(stages[s]) for s in STAGES[task]},
+            recipes={s: _recipe_paths(stages[s]) for s in STAGES[task]},
+            policy=policy,
             demo_setting=demos.get("setting", "T"),
             demo_episodes=int(demos.get("episodes", 10)),
             settings=tuple(evaluation.get("settings", SETTINGS)),
@@ -71,8 +89,7 @@ class TaskPreset:
     def fit_args(self, stage: str, data: Path) -> list[str]:
         """The ``riemann.fit`` arguments that train ``stage`` on this preset's demos."""
         return [
-            "--config",
-            str(self.recipes[stage]),
+            *(arg for recipe in self.recipes[stage] for arg in ("--config", str(recipe))),
             f"--data.root={data}",
             f"--data.task={self.task}",
             f"--data.stage={stage}",
@@ -82,8 +99,30 @@ class TaskPreset:
         ]
 
 
+def _recipe_paths(entry: str | list[str]) -> tuple[Path, ...]:
+    """A stage's recipe, or its list of recipes applied in order, as resolved paths."""
+    return tuple(resolve_config_path(p) for p in ([entry] if isinstance(entry, str) else entry))
+
+
+def policy_results(results: Path, policy: str) -> Path:
+    """Where a policy's checkpoints, evaluations and figures go: ``results/`` for RiEMann,
+    ``results/baselines/<policy>/`` for a baseline."""
+    return results if policy == POLICY else results / "baselines" / policy
+
+
 def shipped_checkpoint(task: str, stage: str, results: Path = RESULTS) -> Path:
     return results / "checkpoints" / task / f"{stage}.ckpt"
+
+
+TRAINING_STATE = ("optimizer_states", "lr_schedulers", "loops", "callbacks")
+
+
+def ship(checkpoint: Path, target: Path) -> None:
+    """Write ``checkpoint`` to ``target`` without what only resuming needs (the optimizer's
+    moments are twice the weights): it loads and acts as the training checkpoint does."""
+    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    with atomic_write(target, binary=True) as f:
+        torch.save({k: v for k, v in ckpt.items() if k not in TRAINING_STATE}, f)
 
 
 def train_stage(
@@ -106,12 +145,12 @@ def train_stage(
         shutil.rmtree(root)
     print(f"training {preset.task}/{stage}", flush=True)
     run = fit_in_subprocess([*preset.fit_args(stage, data), *fit_args], root)
-    with atomic_write(target, binary=True) as f:
-        f.write(run.checkpoint.read_bytes())
+    ship(run.checkpoint, target)
     record = {
         "task": preset.task,
         "stage": stage,
-        "recipe": str(preset.recipes[stage]),
+        "policy": preset.policy,
+        "recipe": " ".join(str(p) for p in preset.recipes[stage]),
         "source": str(run.checkpoint),
         "train_s": run.train_s,
         "peak_rss_gb": run.peak_rss_gb,
@@ -150,27 +189,48 @@ def reproduce_task(
     return report
 
 
-def _load_reports(results: Path) -> dict[str, dict]:
+def _load_reports(results: Path) -> dict[tuple[str, str], dict]:
+    """Every evaluated (policy, task): RiEMann's under ``results/``, the baselines' under
+    ``results/baselines/<policy>/``."""
+    baselines = results / "baselines"
+    policies = (
+        [POLICY, *sorted(d.name for d in baselines.iterdir() if d.is_dir())]
+        if (baselines.is_dir())
+        else [POLICY]
+    )
     reports = {}
-    for task in TASKS:
-        path = results / "eval" / task / "evaluation.json"
-        if path.exists():
-            reports[task] = json.loads(path.read_text())
+    for policy in policies:
+        for task in TASKS:
+            path = policy_results(results, policy) / "eval" / task / "evaluation.json"
+            if path.exists():
+                reports[policy, task] = json.loads(path.read_text())
     return reports
 
 
-def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list, list]]:
-    """Tables 1-3 as (header, rows), ours beside the paper's."""
-    t1 = ["task", *(f"{s} {who}" for s in SETTINGS for who in ("ours [95 %]", "paper"))]
+def _recipe_name(record: dict) -> str:
+    """``sim_pick``, or ``pointnet2+sim_turn`` for a stage trained on two recipes."""
+    return "+".join(Path(p).stem for p in record.get("recipe", "?").split())
+
+
+def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str, tuple[list, list]]:
+    """Tables 1-3 as (header, rows), each policy's row beside the paper's row it is
+    compared with (:data:`riemann.paper.COMPARED_ROW`)."""
+    t1 = [
+        "task",
+        "policy (paper row)",
+        *(f"{s} {who}" for s in SETTINGS for who in ("ours [95 %]", "paper")),
+    ]
     t2 = [
         "task",
+        "policy (paper row)",
         "stage",
         *(f"{s} {who}" for s in SETTINGS for who in ("ours mean (median)", "paper")),
     ]
     t3 = [
         "task",
+        "policy",
         "stage",
-        "preset",
+        "recipe",
         "predict median s (ours, CPU)",
         "paper predict s (A40)",
         "training peak RSS GB (ours)",
@@ -178,9 +238,13 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
         "train min (ours)",
         "task's evaluation min (ours)",
     ]
-    t1b = ["task", "stage", *SETTINGS]
+    t1b = ["task", "policy", "stage", *SETTINGS]
     rows1, rows1b, rows2, rows3 = [], [], [], []
-    for task, rep in reports.items():
+    for (policy, task), rep in sorted(
+        reports.items(), key=lambda kv: (kv[0][1], kv[0][0] != POLICY)
+    ):
+        row_name, paper_success, paper_geodesic = paper.COMPARED_ROW.get(policy, ("-", {}, {}))
+        who = f"{policy} ({row_name})"
         cells = []
         for s in SETTINGS:
             r = rep["settings"].get(s)
@@ -189,8 +253,8 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
                 if r is None
                 else (f"{r['success_rate']:.2f} [{r['wilson95'][0]:.2f}, {r['wilson95'][1]:.2f}]")
             )
-            cells += [ours, f"{paper.SUCCESS[task][s]:.2f}"]
-        rows1.append([task, *cells])
+            cells += [ours, _paper_cell(paper_success, task, s, "{:.2f}")]
+        rows1.append([task, who, *cells])
         for stage in STAGES[task]:
             cells = []
             for s in SETTINGS:
@@ -201,12 +265,18 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
                     if g is None or g["acted_by"] != "network" or not g["geodesic"]["n"]
                     else f"{g['geodesic']['mean']:.3f} ({g['geodesic']['median']:.3f})"
                 )
-                cells += [ours, f"{paper.GEODESIC[task][s]:.3f}"]
-            rows2.append([task, stage, *cells])
+                cells += [ours, _paper_cell(paper_geodesic, task, s, "{:.3f}")]
+            rows2.append([task, who, stage, *cells])
             rows1b.append(
-                [task, stage, *(_stage_success(rep["settings"].get(s), stage) for s in SETTINGS)]
+                [
+                    task,
+                    policy,
+                    stage,
+                    *(_stage_success(rep["settings"].get(s), stage) for s in SETTINGS),
+                ]
             )
-            record = shipped_checkpoint(task, stage, results).with_suffix(".json")
+            shipped = shipped_checkpoint(task, stage, policy_results(results, policy))
+            record = shipped.with_suffix(".json")
             train = json.loads(record.read_text()) if record.exists() else {}
             predict = [
                 r["stages"][stage]["predict_s"]["median"]
@@ -216,8 +286,9 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
             rows3.append(
                 [
                     task,
+                    policy,
                     stage,
-                    Path(train.get("recipe", "?")).stem,
+                    _recipe_name(train),
                     f"{sorted(predict)[len(predict) // 2]:.3f}" if predict else "-",
                     f"{paper.PREDICT_SECONDS:.2f}",
                     f"{train['peak_rss_gb']:.2f}" if train else "-",
@@ -234,6 +305,11 @@ def table_rows(reports: dict[str, dict], results: Path) -> dict[str, tuple[list,
     }
 
 
+def _paper_cell(numbers: dict, task: str, setting: str, fmt: str) -> str:
+    value = numbers.get(task, {}).get(setting)
+    return "-" if value is None else fmt.format(value)
+
+
 def _stage_success(setting: dict | None, stage: str) -> str:
     """``succeeded/reached`` of one stage: where a task fails, which stage it fails in."""
     if setting is None or not setting["stages"][stage]["reached"]:
@@ -243,7 +319,7 @@ def _stage_success(setting: dict | None, stage: str) -> str:
 
 
 TABLE_TITLES = {
-    "table1_success": "Table 1: success rate in physics (RiEMann, every stage by the policy)",
+    "table1_success": "Table 1: success rate in physics (every stage by the policy)",
     "table1b_stage_success": "Table 1b: each stage's successes over the episodes that reached it",
     "table2_geodesic": "Table 2: SE(3) geodesic distance to the expert's target, per stage",
     "table3_cost": "Table 3: cost (predict time on this 2-core CPU, training memory)",
@@ -257,12 +333,15 @@ def write_tables(results: Path = RESULTS) -> list[Path]:
     for name, (header, rows) in table_rows(reports, results).items():
         out = results / "tables" / name
         write_csv(out.with_suffix(".csv"), header, rows)
-        episodes = {t: r.get("episodes_per_setting") for t, r in reports.items()}
+        episodes = {f"{p}/{t}": r.get("episodes_per_setting") for (p, t), r in reports.items()}
         text = (
-            f"# {TABLE_TITLES[name]}\n\nMade by `python -m riemann.reproduce`. Ours: our "
-            f"SAPIEN benchmark, test episodes per setting {episodes}, Wilson 95 % "
-            "intervals; paper: the authors' simulator (a reference, not the same "
-            "experiment).\n\n" + markdown_table(header, rows) + "\n"
+            f"# {TABLE_TITLES[name]}\n\nMade by `python -m riemann.reproduce` (the baseline: "
+            "`--policy pointnet2`). Ours: our SAPIEN benchmark, test episodes per setting "
+            f"{episodes}, the same seeds for every policy, Wilson 95 % intervals; paper: the "
+            "authors' simulator (a reference, not the same experiment), RiEMann's row beside "
+            "ours and PerAct's (trained with augmentation) beside the baseline's.\n\n"
+            + markdown_table(header, rows)
+            + "\n"
         )
         written.append(write_text(out.with_suffix(".md"), text))
     return written
@@ -273,6 +352,12 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m riemann.reproduce", description=__doc__.split("\n\n")[0]
     )
     ap.add_argument("--task", required=True, choices=[*TASKS, "all"])
+    ap.add_argument(
+        "--policy",
+        default=POLICY,
+        choices=sorted(POLICIES),
+        help="riemann, or a baseline with recipes in the task presets (pointnet2)",
+    )
     ap.add_argument("--data", type=Path, default=Path("data"), help="demonstration root")
     ap.add_argument(
         "--work",
@@ -297,12 +382,12 @@ def main(argv: list[str] | None = None) -> int:
     tasks = TASKS if args.task == "all" else (args.task,)
     for task in () if args.tables_only else tasks:
         t0 = time.perf_counter()
-        preset = TaskPreset.load(task)
+        preset = TaskPreset.load(task, args.policy)
         reproduce_task(
             preset,
             args.data,
-            args.work,
-            args.results,
+            args.work if args.policy == POLICY else args.work / "baselines" / args.policy,
+            policy_results(args.results, args.policy),
             args.retrain,
             args.episodes,
             tuple(args.fit_arg),

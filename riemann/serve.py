@@ -38,12 +38,12 @@ class Cloud(BaseModel):
 def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8) -> FastAPI:
     """The FastAPI application serving one policy per stage."""
     from riemann.data.clouds import checked_cloud
-    from riemann.policy import RiEMannPolicy
+    from riemann.policy import load_policy
     from riemann.predict import prediction_json
 
     if not checkpoints:
         raise ValueError("serve: give at least one STAGE=CKPT")
-    policies = {stage: RiEMannPolicy.load(path) for stage, path in checkpoints.items()}
+    policies = {stage: load_policy(path) for stage, path in checkpoints.items()}
     locks = {stage: threading.Lock() for stage in policies}
     slots = {stage: threading.BoundedSemaphore(queue_limit + 1) for stage in policies}
 

@@ -411,11 +411,11 @@ def synthetic_sweep(
     def evaluate(params: Params, checkpoints: dict[str, Path], trial_dir: Path) -> Metrics:
         from riemann.data.synthetic import write_synthetic_demos
         from riemann.evaluate import evaluate_demos
-        from riemann.policy import RiEMannPolicy
+        from riemann.policy import load_policy
 
         held_out = data / "held_out"
         write_synthetic_demos(held_out, range(1000, 1005), rotation="z90")
-        result = evaluate_demos(RiEMannPolicy.load(checkpoints["grasp_rim"]), held_out)
+        result = evaluate_demos(load_policy(checkpoints["grasp_rim"]), held_out)
         return {k: v for k, v in result.items() if k.startswith(("mean_", "median_"))}
 
     columns = (

@@ -1,5 +1,4 @@
-"""What the LightningModule feeds the policy in training: teacher forcing of the ROIs and
-the pooling."""
+"""What the policy is fed in training: teacher forcing of the ROIs and the pooling."""
 
 from __future__ import annotations
 
@@ -30,7 +29,9 @@ def _roi_distances(module, batch, roi_jitter=0.0):
     """Distances to the target of the points of psi1's and of psi2's ROI in training."""
     target = batch["pose"][0, :3, 3].float()
     with torch.no_grad():
-        out = module(batch, TeacherForcing.on(target[None], roi_jitter))
+        out = module.policy(
+            batch["xyz"], batch["rgb"], teacher=TeacherForcing.on(target[None], roi_jitter)
+        )
     return [(roi.xyz - target).norm(dim=-1) for roi in (out.roi, out.orientation_roi)]
 
 
@@ -52,8 +53,12 @@ def test_pool_centre_follows_the_reference():
     batch = _batch()
     target = batch["pose"][0, :3, 3].float()
     with torch.no_grad():
-        predicted = module(batch, TeacherForcing.on(target[None]))
-        exact = module(batch, TeacherForcing.on(target[None], pool=True))
+        predicted = module.policy(
+            batch["xyz"], batch["rgb"], teacher=TeacherForcing.on(target[None])
+        )
+        exact = module.policy(
+            batch["xyz"], batch["rgb"], teacher=TeacherForcing.on(target[None], pool=True)
+        )
     o_roi = predicted.orientation_roi
     roi = o_roi.xyz
     near = lambda c: (roi - c).norm(dim=-1) < module.policy.config.r2  # noqa: E731

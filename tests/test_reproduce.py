@@ -3,21 +3,46 @@ tested in test_fit.py and test_rollout.py)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
+import torch
 
 from riemann import paper
 from riemann.files import write_json
-from riemann.reproduce import TaskPreset, shipped_checkpoint, write_tables
+from riemann.reproduce import (
+    TaskPreset,
+    policy_results,
+    ship,
+    shipped_checkpoint,
+    write_tables,
+)
 from riemann.rollout import aggregate
 from riemann.sim import STAGES, TASKS
 
 
+@pytest.mark.parametrize("policy", ["riemann", "pointnet2"])
 @pytest.mark.parametrize("task", TASKS)
-def test_every_task_has_a_preset_with_a_recipe_per_stage(task):
-    preset = TaskPreset.load(task)
+def test_every_task_has_a_preset_with_a_recipe_per_stage(task, policy):
+    preset = TaskPreset.load(task, policy)
     assert set(preset.recipes) == set(STAGES[task])
-    assert all(p.is_file() for p in preset.recipes.values())
+    assert all(p.is_file() for recipes in preset.recipes.values() for p in recipes)
     assert preset.episodes >= 20 and preset.demo_episodes == 10
+    # Every recipe of a stage is a --config, in order (the turn stage adds its direction).
+    args = preset.fit_args(STAGES[task][-1], Path("data"))
+    assert [a for a in args if a.endswith(".yaml")] == [
+        str(p) for p in preset.recipes[STAGES[task][-1]]
+    ]
+
+
+def test_a_policy_without_recipes_in_the_preset_is_refused():
+    with pytest.raises(ValueError, match="no recipes for policy 'pointnet3'.*riemann"):
+        TaskPreset.load("mug_on_rack", "pointnet3")
+
+
+def test_a_baseline_writes_under_its_own_results_folder():
+    assert policy_results(Path("results"), "riemann") == Path("results")
+    assert policy_results(Path("results"), "pointnet2") == Path("results/baselines/pointnet2")
 
 
 def episode(setting, seed, success, pick_error, predict_s=0.05):
@@ -55,6 +80,18 @@ class Net:
     path = "results/checkpoints/mug_on_rack/pick.ckpt"
 
 
+def write_evaluation(results: Path, policy: str, episodes: list[dict], recipe: str) -> None:
+    settings = sorted({e["setting"] for e in episodes}, key=["T", "NP"].index)
+    report = aggregate("mug_on_rack", {"pick": Net()}, settings, episodes)
+    report.update(episodes_per_setting=2, wall_s=12.0)
+    root = policy_results(results, policy)
+    write_json(root / "eval" / "mug_on_rack" / "evaluation.json", report)
+    write_json(
+        shipped_checkpoint("mug_on_rack", "pick", root).with_suffix(".json"),
+        {"recipe": recipe, "peak_rss_gb": 1.5, "train_s": 300.0},
+    )
+
+
 def test_tables_put_our_cells_beside_the_papers(tmp_path):
     eps = [
         episode("T", 100_000, True, 0.1),
@@ -62,20 +99,45 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
         episode("NP", 100_000, True, 0.2),
         episode("NP", 100_001, True, 0.4),
     ]
-    report = aggregate("mug_on_rack", {"pick": Net()}, ["T", "NP"], eps)
-    report.update(episodes_per_setting=2, wall_s=12.0)
-    write_json(tmp_path / "eval" / "mug_on_rack" / "evaluation.json", report)
-    write_json(
-        shipped_checkpoint("mug_on_rack", "pick", tmp_path).with_suffix(".json"),
-        {"recipe": "conf/recipe/sim_pick.yaml", "peak_rss_gb": 1.5, "train_s": 300.0},
-    )
+    write_evaluation(tmp_path, "riemann", eps, "conf/recipe/sim_pick.yaml")
+    baseline = [episode("T", 100_000, True, 0.5), episode("T", 100_001, True, 0.7)]
+    recipes = "conf/recipe/pointnet2.yaml conf/recipe/sim_turn.yaml"
+    write_evaluation(tmp_path, "pointnet2", baseline, recipes)
     t1, t1b, t2, t3 = (p.read_text() for p in write_tables(tmp_path))
     # T: 1 of 2, Wilson [0.09, 0.91]; NP: 2 of 2, [0.34, 1.00]; paper 1.00 and 0.95.
-    assert "| mug_on_rack | 0.50 [0.09, 0.91] | 1.00 | - | 0.90 | 1.00 [0.34, 1.00] | 0.95 |" in t1
+    ours = "| mug_on_rack | riemann (RiEMann) | 0.50 [0.09, 0.91] | 1.00 | - | 0.90 |"
+    assert ours + " 1.00 [0.34, 1.00] | 0.95 |" in t1
+    # The baseline's row follows RiEMann's, beside the paper's PerAct row (T 0.85, NP 0.70).
+    assert (
+        "| mug_on_rack | pointnet2 (PerAct) | 1.00 [0.34, 1.00] | 0.85 | - | 0.00 | - | 0.70 |"
+        in t1
+    )
+    assert t1.index("riemann (RiEMann)") < t1.index("pointnet2 (PerAct)")
     # pick D_geo: T mean 0.2 (median 0.2), NP 0.3 (0.3); place acted by the expert: "-".
-    assert "| mug_on_rack | pick | 0.200 (0.200) | 0.053 | - | 0.066 | 0.300 (0.300) |" in t2
-    assert "| mug_on_rack | place | - | 0.053 |" in t2
-    assert "| mug_on_rack | pick | 1/2 | - | 2/2 | - | - |" in t1b  # T: 1 of 2 picks held
-    assert "| mug_on_rack | place | 1/1 | - | 2/2 | - | - |" in t1b
-    assert f"| mug_on_rack | pick | sim_pick | 0.050 | {paper.PREDICT_SECONDS:.2f} | 1.50 |" in t3
+    riemann = "| mug_on_rack | riemann (RiEMann) |"
+    assert riemann + " pick | 0.200 (0.200) | 0.053 | - | 0.066 | 0.300 (0.300) |" in t2
+    assert riemann + " place | - | 0.053 |" in t2
+    assert "| mug_on_rack | pointnet2 (PerAct) | pick | 0.600 (0.600) | 0.393 |" in t2
+    assert "| mug_on_rack | riemann | pick | 1/2 | - | 2/2 | - | - |" in t1b  # T: 1 of 2 held
+    assert "| mug_on_rack | riemann | place | 1/1 | - | 2/2 | - | - |" in t1b
+    row = f"| 0.050 | {paper.PREDICT_SECONDS:.2f} | 1.50 |"
+    assert "| mug_on_rack | riemann | pick | sim_pick " + row in t3
+    assert "| mug_on_rack | pointnet2 | pick | pointnet2+sim_turn " + row in t3
     assert (tmp_path / "tables" / "table1_success.csv").exists()
+
+
+def test_a_shipped_checkpoint_keeps_what_acting_needs_and_drops_the_optimizer(tmp_path):
+    trained = {
+        "state_dict": {"policy.w": torch.ones(3)},
+        "policy_config": {"r1": 0.1},
+        "demos": {"task": "mug_on_rack"},
+        "optimizer_states": [{"state": {0: torch.ones(3)}}],
+        "lr_schedulers": [{}],
+        "loops": {},
+        "callbacks": {},
+    }
+    torch.save(trained, tmp_path / "best.ckpt")
+    ship(tmp_path / "best.ckpt", tmp_path / "shipped" / "pick.ckpt")
+    shipped = torch.load(tmp_path / "shipped" / "pick.ckpt", weights_only=True)
+    assert set(shipped) == {"state_dict", "policy_config", "demos"}
+    assert torch.equal(shipped["state_dict"]["policy.w"], torch.ones(3))

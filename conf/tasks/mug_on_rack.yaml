@@ -5,3 +5,7 @@ stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/si
   pick: conf/recipe/sim_pick.yaml
   place: conf/recipe/sim_anchor.yaml
 evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 20, seed: 100000}
+baselines:  # python -m riemann.reproduce --task mug_on_rack --policy NAME: same demos and seeds
+  pointnet2:  # the non-equivariant PointNet++ baseline, trained with SE(3) augmentation
+    pick: conf/recipe/pointnet2.yaml
+    place: conf/recipe/pointnet2.yaml

@@ -5,3 +5,7 @@ stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/si
   grasp: conf/recipe/sim_anchor.yaml  # the push pose lies beside the lever, off the cloud
   turn: conf/recipe/sim_turn.yaml  # predicts the direction, re-predicted every control step
 evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 20, seed: 100000}
+baselines:  # python -m riemann.reproduce --task turn_faucet --policy NAME: same demos and seeds
+  pointnet2:  # the non-equivariant PointNet++ baseline, trained with SE(3) augmentation
+    grasp: conf/recipe/pointnet2.yaml
+    turn: [conf/recipe/pointnet2.yaml, conf/recipe/sim_turn.yaml]  # + the direction

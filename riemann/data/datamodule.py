@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from riemann.data.augment import ColorAugmentation
+from riemann.data.augment import ColorAugmentation, PoseAugmentation
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.sampling import farthest_point_sample
@@ -34,18 +34,24 @@ class DemoDataset(Dataset):
     inference, without augmentation; from a random point with it, so that a stored cloud
     denser than the budget gives a new sample of the same surfaces at every step. An
     equivariant network cannot overfit the pose of 10 demos, but it can overfit their
-    sampling: this is the augmentation that matters for geometry, colour the other.
+    sampling: this is the augmentation that matters for geometry, colour the other. A
+    ``pose`` augmentation (the non-equivariant baseline) also moves each sample by a random
+    rigid motion: cloud, target pose and direction together.
     """
 
     def __init__(
-        self, demos: list[Demo], preprocess: PreprocessConfig, augment: ColorAugmentation | None
+        self,
+        demos: list[Demo],
+        preprocess: PreprocessConfig,
+        augment: ColorAugmentation | None,
+        pose: PoseAugmentation | None = None,
     ):
         once = replace(preprocess, max_points=None)
         self.samples = [
             Sample(*preprocess_cloud(d.xyz, d.rgb, once), d.pose, d.direction) for d in demos
         ]
         self.max_points = preprocess.max_points
-        self.augment = augment
+        self.augment, self.pose_augmentation = augment, pose
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -58,15 +64,20 @@ class DemoDataset(Dataset):
         if self.max_points is not None:
             start = 0 if rng is None else int(rng.integers(len(xyz)))
             xyz, rgb = farthest_point_sample(xyz, rgb, self.max_points, start)
+        pose, direction = s.pose, s.direction
         if rng is not None:
             rgb = self.augment(rgb, rng)
+            if self.pose_augmentation is not None:
+                g = self.pose_augmentation.draw(xyz, rng)
+                xyz, pose = xyz @ g[:3, :3].T + g[:3, 3], g @ pose
+                direction = None if direction is None else g[:3, :3] @ direction
         item = {
             "xyz": torch.as_tensor(xyz, dtype=torch.float32),
             "rgb": torch.as_tensor(rgb, dtype=torch.float32),
-            "pose": torch.as_tensor(s.pose, dtype=torch.float64),
+            "pose": torch.as_tensor(pose, dtype=torch.float64),
         }
-        if s.direction is not None:
-            item["direction"] = torch.as_tensor(s.direction, dtype=torch.float64)
+        if direction is not None:
+            item["direction"] = torch.as_tensor(direction, dtype=torch.float64)
         return item
 
 
@@ -91,7 +102,9 @@ class RiEMannDataModule(L.LightningDataModule):
     simulator's expert (:mod:`riemann.demos`, seeds 0..n-1, in ``setting`` and, for
     validation, ``val_setting``), ``synthetic_episodes > 0`` writes the synthetic fixture.
     ``augment`` turns the colour augmentation on, ``color_augmentation`` sets it (None:
-    :class:`~riemann.data.augment.ColorAugmentation`'s defaults).
+    :class:`~riemann.data.augment.ColorAugmentation`'s defaults); with ``augment``,
+    ``pose_augmentation`` also moves every training sample by a random rigid motion (the
+    baseline's recipe; None, the default, leaves poses as demonstrated).
     """
 
     def __init__(
@@ -108,6 +121,7 @@ class RiEMannDataModule(L.LightningDataModule):
         num_workers: int = 0,
         augment: bool = True,
         color_augmentation: ColorAugmentation | None = None,
+        pose_augmentation: PoseAugmentation | None = None,
         synthetic_episodes: int = 0,
         simulated_episodes: int = 0,
         preprocess: dict[str, Any] | None = None,
@@ -115,9 +129,10 @@ class RiEMannDataModule(L.LightningDataModule):
         super().__init__()
         if not 0 <= val_fraction < 1:
             raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
-        self.color_augmentation = color_augmentation
-        self.save_hyperparameters(ignore=["color_augmentation"])
+        self.color_augmentation, self.pose_augmentation = color_augmentation, pose_augmentation
+        self.save_hyperparameters(ignore=["color_augmentation", "pose_augmentation"])
         self.hparams["color_augmentation"] = asdict(color_augmentation or ColorAugmentation())
+        self.hparams["pose_augmentation"] = pose_augmentation and asdict(pose_augmentation)
         self.preprocess = PreprocessConfig(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in (preprocess or {}).items()}
         )
@@ -163,7 +178,8 @@ class RiEMannDataModule(L.LightningDataModule):
         train_demos = [read_demo(f) for f in train_files]
         self.train_files = train_files
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
-        self.train_set = DemoDataset(train_demos, self.preprocess, aug)
+        pose = self.pose_augmentation if h.augment else None
+        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose)
         self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
 
     def train_dataloader(self) -> DataLoader:

@@ -61,6 +61,8 @@ class PolicyConfig:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {sorted(BACKBONES)}, got {self.backbone!r}")
 
+    policy_name = "riemann"  # the class it configures, in riemann.policy.POLICIES
+
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 

@@ -10,17 +10,30 @@ from __future__ import annotations
 import torch
 from torch.nn import functional as F
 
+from riemann.data.batch import PointBatch
 from riemann.policy.config import LossConfig
-from riemann.policy.model import PolicyOutput
+from riemann.policy.output import PolicyOutput
 from riemann.policy.segments import segment_log_softmax, segment_sum
+
+
+def gaussian_heatmap_divergence(
+    points: PointBatch, logits: torch.Tensor, target: torch.Tensor, sigma: float
+) -> torch.Tensor:
+    """Mean over clouds of KL(q || p): p the softmax of ``logits`` over each cloud of
+    ``points``, q a Gaussian of width ``sigma`` (metres) around ``target`` (B, 3),
+    normalised over the same points."""
+    batch, B = points.batch, points.num_clouds
+    d2 = (points.xyz - target[batch]).pow(2).sum(-1)
+    log_q = segment_log_softmax(-d2 / (2 * sigma**2), batch, B)
+    log_p = segment_log_softmax(logits, batch, B)
+    return segment_sum(log_q.exp() * (log_q - log_p), batch, B).mean()
 
 
 def heatmap_divergence(
     out: PolicyOutput, target: torch.Tensor, sigma: float, network: str = "saliency"
 ) -> torch.Tensor:
-    """Mean over clouds of KL(q || p): p is phi's softmax over the cloud (``network``
-    ``"saliency"``) or psi1's over its ROI (``"translation"``), q a Gaussian of width
-    ``sigma`` (metres) around ``target`` (B, 3), normalised over the same points.
+    """:func:`gaussian_heatmap_divergence` of phi's map over the cloud (``network``
+    ``"saliency"``) or psi1's over its ROI (``"translation"``).
 
     Every point gets a label (near the target or not) instead of one gradient through
     the weighted mean, which only tells the far points to weigh less all together. For
@@ -33,11 +46,7 @@ def heatmap_divergence(
         "saliency": (out.points, out.saliency_logits),
         "translation": (out.roi, out.translation_logits),
     }[network]
-    batch, B = points.batch, points.num_clouds
-    d2 = (points.xyz - target[batch]).pow(2).sum(-1)
-    log_q = segment_log_softmax(-d2 / (2 * sigma**2), batch, B)
-    log_p = segment_log_softmax(logits, batch, B)
-    return segment_sum(log_q.exp() * (log_q - log_p), batch, B).mean()
+    return gaussian_heatmap_divergence(points, logits, target, sigma)
 
 
 def axis_field_error(out: PolicyOutput, rotation: torch.Tensor) -> torch.Tensor:

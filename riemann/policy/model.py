@@ -32,7 +32,6 @@ policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted pose move
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,61 +41,14 @@ from torch import nn
 
 from riemann.data.batch import PointBatch, as_point_batch, check_cloud
 from riemann.data.pointcloud import preprocess_cloud
-from riemann.geometry import imgs, make_pose
+from riemann.geometry import imgs
 from riemann.nn import build_backbone, vector_irreps
-from riemann.policy.config import PolicyConfig
+from riemann.policy.config import LossConfig, PolicyConfig
+from riemann.policy.loss import policy_loss
+from riemann.policy.output import PolicyOutput, TeacherForcing
 from riemann.policy.segments import segment_softmax, segment_sum, weighted_mean
 
 INPUT_IRREPS = "4x0e"  # RGB and a constant 1, so that black points still carry geometry
-
-
-@dataclass
-class PolicyOutput:
-    """Predictions for a batch of B clouds (and what the loss needs)."""
-
-    translation: torch.Tensor  # (B, 3)
-    rotation: torch.Tensor  # (B, 3, 3), proper rotations
-    direction: torch.Tensor | None  # (B, 3) unit vectors, or None
-    saliency_point: torch.Tensor  # (B, 3)
-    axes: torch.Tensor  # (B, 3, 3) normalised pooled axes as columns, before IMGS
-    saliency_logits: torch.Tensor  # (M,) one per input point
-    translation_logits: torch.Tensor  # psi1's, one per point of ``roi``
-    points: PointBatch  # the cloud phi saw
-    roi: PointBatch  # the region of interest psi1 saw
-    orientation_roi: PointBatch  # the one psi2 saw: ``roi`` unless the ROIs are cascaded
-    vectors: torch.Tensor  # psi2's per-point vector fields, (points of orientation_roi, V, 3)
-    pool_weights: torch.Tensor  # their pooling weights (points of orientation_roi,)
-    anchor: torch.Tensor | None = None  # (B, 3) psi1's point with ``anchor: true``, else None
-
-    @property
-    def pose(self) -> torch.Tensor:
-        """(B, 4, 4) predicted end-effector poses."""
-        return make_pose(self.rotation, self.translation)
-
-
-@dataclass(frozen=True)
-class TeacherForcing:
-    """Centres given to the steps instead of the step before's prediction.
-
-    In training every network learns from correct inputs (the authors' code centres both
-    ROIs on the target); evaluation uses the same object to measure what each step costs
-    the next. ``None`` fields use the predictions, as at inference.
-    """
-
-    roi_center: torch.Tensor | None = None  # (B, 3) psi1's ROI, instead of phi's point
-    orientation_center: torch.Tensor | None = None  # (B, 3) psi2's ROI
-    pool_center: torch.Tensor | None = None  # (B, 3) the r2 pooling, instead of psi1's point
-
-    @classmethod
-    def on(cls, point: torch.Tensor, roi_jitter: float = 0.0, pool: bool = False) -> TeacherForcing:
-        """Both ROIs centred on ``point`` (B, 3), psi1's moved by Gaussian noise of
-        ``roi_jitter`` metres per axis (so that psi1 learns to find the target from ROIs
-        as far off as phi's); the pooling too when ``pool``."""
-        return cls(
-            roi_center=point + roi_jitter * torch.randn_like(point),
-            orientation_center=point,
-            pool_center=point if pool else None,
-        )
 
 
 def input_features(points: PointBatch, dtype: torch.dtype) -> torch.Tensor:
@@ -148,8 +100,20 @@ def _unit(v: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
     return v / v.norm(dim=-1, keepdim=True).clamp_min(eps)
 
 
+ANCHOR_STEPS = 2  # re-anchorings of the query point: the spread settles after one
+
+
 class RiEMannPolicy(nn.Module):
-    """SE(3)-equivariant policy: a coloured scene cloud -> target end-effector pose."""
+    """SE(3)-equivariant policy: a coloured scene cloud -> target end-effector pose.
+
+    Besides ``predict``, it answers the training module's protocol (shared with
+    :class:`~riemann.policy.baseline.PointNetPolicy`): ``training_loss``, ``calibrate``
+    and ``parameter_groups``.
+    """
+
+    name = "riemann"  # the ``policy`` key of a model YAML and of a checkpoint
+    config_class = PolicyConfig
+    teacher_forcing = True  # its steps can be given true inputs (diagnostics)
 
     def __init__(self, config: PolicyConfig):
         super().__init__()
@@ -202,6 +166,60 @@ class RiEMannPolicy(nn.Module):
             return t
         query = t + target[:, :3, :3] @ self.anchor_query.to(t.dtype)
         return nearest_points(xyz, query.to(xyz[0].dtype)).to(t.dtype)
+
+    # ------------------------------------------------------------------ training
+    def training_loss(
+        self,
+        batch: dict[str, Any],
+        loss: LossConfig,
+        position_only: bool = False,
+        roi_jitter: float = 0.0,
+    ) -> dict[str, torch.Tensor]:
+        """Loss terms of one training batch under teacher forcing, as in the authors'
+        code: both ROIs and psi2's pooling centred on the true point (the target, or the
+        anchor), psi1's ROI moved by Gaussian noise of ``roi_jitter`` metres per axis so
+        that psi1 learns to find the target from ROIs as far off as phi's; psi2 pools at
+        psi1's prediction, so that it learns correct axes wherever psi1 points."""
+        reference = self.reference_point(batch["xyz"], batch["pose"])
+        out = self(batch["xyz"], batch["rgb"], teacher=TeacherForcing.on(reference, roi_jitter))
+        return policy_loss(
+            out,
+            batch["pose"],
+            batch.get("direction"),
+            loss,
+            position_only=position_only,
+            anchor_target=reference if self.config.anchor else None,
+        )
+
+    @torch.no_grad()
+    def calibrate(self, xyz: list[torch.Tensor], pose: torch.Tensor) -> None:
+        """Constants of the task from the training demos (clouds ``xyz``, target poses
+        ``pose`` (B, 4, 4)) before the first step. With ``anchor: true``: the query point
+        c, the median over the demos of R^T (a - t), re-anchored ``ANCHOR_STEPS`` times
+        from the point nearest the target itself, and the offset t_o, their mean of
+        R^T (t - a). Without the anchor there is nothing to set."""
+        if not self.config.anchor:
+            return
+        R_T, t = pose[:, :3, :3].transpose(-1, -2), pose[:, :3, 3]
+        xyz = [x.to(t.dtype) for x in xyz]
+
+        def in_gripper(v: torch.Tensor) -> torch.Tensor:
+            return (R_T @ v[..., None])[..., 0]
+
+        self.anchor_query.zero_()
+        for _ in range(ANCHOR_STEPS):
+            a = self.reference_point(xyz, pose)
+            self.anchor_query.copy_(in_gripper(a - t).median(0).values)
+        a = self.reference_point(xyz, pose)
+        self.anchor_offset.copy_(in_gripper(t - a).mean(0))
+
+    def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
+        """The networks' parameters by the learning rate they take (``lr_<name>``)."""
+        return {
+            "saliency": list(self.saliency.parameters()),
+            "translation": list(self.translation_net.parameters()),
+            "orientation": list(self.orientation.parameters()),
+        }
 
     # ------------------------------------------------------------------ inference
     def forward(
