@@ -1,6 +1,7 @@
 """The policies: RiEMann (its configuration, its three steps, its loss) and the
 non-equivariant PointNet++ baseline, behind one contract.
 
+- :mod:`riemann.policy.contract`: :class:`ScenePolicy`, what every policy answers;
 - :mod:`riemann.policy.config`: :class:`PolicyConfig` (a model YAML) and :class:`LossConfig`;
 - :mod:`riemann.policy.model`: :class:`RiEMannPolicy` (locate, translate, orient);
 - :mod:`riemann.policy.output`: :class:`PolicyOutput` and :class:`TeacherForcing`;

@@ -40,11 +40,12 @@ from torch import nn
 from torch.nn import functional as F
 from torch_geometric.nn import MLP, PointNetConv
 
-from riemann.data.batch import PointBatch, as_point_batch, check_cloud
-from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
+from riemann.data.batch import PointBatch, as_point_batch
+from riemann.data.pointcloud import PreprocessConfig
 from riemann.data.sampling import farthest_point_indices
 from riemann.geometry import make_pose
 from riemann.policy.config import LossConfig, build_config, deep_merge, resolve_config_path
+from riemann.policy.contract import ScenePolicy
 from riemann.policy.loss import gaussian_heatmap_divergence
 from riemann.policy.segments import segment_softmax, weighted_mean
 
@@ -181,17 +182,15 @@ def _orthonormal(six: torch.Tensor) -> torch.Tensor:
     return torch.stack([x, y, torch.cross(x, y, dim=-1)], dim=-1)
 
 
-class PointNetPolicy(nn.Module):
+class PointNetPolicy(ScenePolicy):
     """PointNet++ policy: a coloured scene cloud -> target pose, not equivariant.
 
-    Answers the same contract as :class:`~riemann.policy.RiEMannPolicy` (``predict``,
-    ``preprocess``, ``from_yaml``, ``from_checkpoint``, and the training module's
-    ``training_loss``, ``calibrate``, ``parameter_groups``).
+    Answers the same contract as :class:`~riemann.policy.RiEMannPolicy`
+    (:mod:`riemann.policy.contract`).
     """
 
     name = "pointnet2"
     config_class = BaselineConfig
-    teacher_forcing = False
 
     def __init__(self, config: BaselineConfig):
         super().__init__()
@@ -218,20 +217,6 @@ class PointNetPolicy(nn.Module):
         if data.pop("policy", cls.name) != cls.name:
             raise ValueError(f"{path}: policy must be {cls.name!r} for {cls.__name__}")
         return cls(BaselineConfig.from_dict(data, source=str(path)))
-
-    @classmethod
-    def from_checkpoint(cls, ckpt: dict[str, Any], source: str = "checkpoint") -> PointNetPolicy:
-        try:
-            config = BaselineConfig.from_dict(ckpt["policy_config"], source=source)
-            state = ckpt["state_dict"]
-        except (KeyError, TypeError) as e:
-            raise ValueError(f"{source}: not a baseline training checkpoint ({e})") from e
-        policy = cls(config)
-        prefix = "policy."
-        policy.load_state_dict(
-            {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
-        )
-        return policy.eval()
 
     # ------------------------------------------------------------------ inference
     def forward(
@@ -261,29 +246,6 @@ class PointNetPolicy(nn.Module):
             saliency_logits=logits,
             points=level1,
         )
-
-    def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Crop, voxel grid and point budget of the configuration, on one raw scene."""
-        return preprocess_cloud(
-            np.asarray(xyz, dtype=np.float64),
-            np.asarray(rgb, dtype=np.float64),
-            self.config.preprocess,
-        )
-
-    @torch.no_grad()
-    def predict(self, xyz: np.ndarray, rgb: np.ndarray) -> dict[str, np.ndarray | None]:
-        """Pose (4x4), direction ((3,) or None) and the heat map's point ((3,)) for one raw
-        scene given as numpy arrays."""
-        check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
-        xyz, rgb = self.preprocess(xyz, rgb)
-        param = next(self.parameters())
-        to = dict(dtype=param.dtype, device=param.device)
-        out = self([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
-        return {
-            "pose": out.pose[0].cpu().double().numpy(),
-            "direction": None if out.direction is None else out.direction[0].cpu().double().numpy(),
-            "saliency_point": out.saliency_point[0].cpu().double().numpy(),
-        }
 
     # ------------------------------------------------------------------ training
     def training_loss(

@@ -35,15 +35,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from torch import nn
 
-from riemann.data.batch import PointBatch, as_point_batch, check_cloud
-from riemann.data.pointcloud import preprocess_cloud
+from riemann.data.batch import PointBatch, as_point_batch
 from riemann.geometry import imgs
 from riemann.nn import build_backbone, vector_irreps
 from riemann.policy.config import LossConfig, PolicyConfig
+from riemann.policy.contract import ScenePolicy
 from riemann.policy.loss import policy_loss
 from riemann.policy.output import PolicyOutput, TeacherForcing
 from riemann.policy.segments import segment_softmax, segment_sum, weighted_mean
@@ -103,12 +102,11 @@ def _unit(v: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
 ANCHOR_STEPS = 2  # re-anchorings of the query point: the spread settles after one
 
 
-class RiEMannPolicy(nn.Module):
+class RiEMannPolicy(ScenePolicy):
     """SE(3)-equivariant policy: a coloured scene cloud -> target end-effector pose.
 
-    Besides ``predict``, it answers the training module's protocol (shared with
-    :class:`~riemann.policy.baseline.PointNetPolicy`): ``training_loss``, ``calibrate``
-    and ``parameter_groups``.
+    It answers the contract of :mod:`riemann.policy.contract`, as the baseline
+    :class:`~riemann.policy.baseline.PointNetPolicy` does.
     """
 
     name = "riemann"  # the ``policy`` key of a model YAML and of a checkpoint
@@ -141,21 +139,10 @@ class RiEMannPolicy(nn.Module):
         ckpt = torch.load(checkpoint_path, map_location=map_location, weights_only=True)
         return cls.from_checkpoint(ckpt, str(checkpoint_path))
 
-    @classmethod
-    def from_checkpoint(cls, ckpt: dict[str, Any], source: str = "checkpoint") -> RiEMannPolicy:
-        """A trained policy from a loaded checkpoint dict; errors name ``source``."""
-        try:
-            config = PolicyConfig.from_dict(ckpt["policy_config"], source=source)
-            state = ckpt["state_dict"]
-        except (KeyError, TypeError) as e:
-            raise ValueError(f"{source}: not a RiEMann training checkpoint ({e})") from e
-        policy = cls(config)
-        prefix = "policy."
-        weights = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
-        if config.anchor:  # written before the query point: the anchor nearest the target
+    def upgrade_weights(self, weights: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        if self.config.anchor:  # written before the query point: the anchor nearest the target
             weights.setdefault("anchor_query", torch.zeros(3))
-        policy.load_state_dict(weights)
-        return policy.eval()
+        return weights
 
     def reference_point(self, xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
         """(B, 3) the true point phi and psi1 aim at for target poses ``target`` (B, 4, 4):
@@ -311,28 +298,4 @@ class RiEMannPolicy(nn.Module):
             "orientation_roi": o_roi,
             "vectors": vectors,
             "pool_weights": w_pool,
-        }
-
-    def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Crop, voxel grid and point budget of the configuration, on one raw scene."""
-        return preprocess_cloud(
-            np.asarray(xyz, dtype=np.float64),
-            np.asarray(rgb, dtype=np.float64),
-            self.config.preprocess,
-        )
-
-    @torch.no_grad()
-    def predict(self, xyz: np.ndarray, rgb: np.ndarray) -> dict[str, np.ndarray | None]:
-        """Pose (4x4), direction ((3,) or None) and phi's saliency point ((3,)) for one raw
-        scene given as numpy arrays."""
-        check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
-        xyz, rgb = self.preprocess(xyz, rgb)
-        param = next(self.parameters())
-        to = dict(dtype=param.dtype, device=param.device)
-        out = self([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
-        direction = out.direction[0].cpu().double().numpy() if out.direction is not None else None
-        return {
-            "pose": out.pose[0].cpu().double().numpy(),
-            "direction": direction,
-            "saliency_point": out.saliency_point[0].cpu().double().numpy(),
         }

@@ -1,0 +1,76 @@
+"""What every policy is, whatever its networks: the contract the simulator, the server,
+the evaluation and the training module rely on.
+
+A policy is a :class:`torch.nn.Module` with a ``config`` (whose ``preprocess`` section
+says how a raw scene is cropped, voxelised and sampled), a ``forward`` on clouds that
+returns translation, rotation, pose, direction and its heat map's point, and:
+
+- ``predict(xyz, rgb)`` on one raw numpy scene (here, shared);
+- ``training_loss(batch, loss, position_only, roi_jitter)``, ``calibrate(xyz, pose)`` and
+  ``parameter_groups()`` for :class:`riemann.module.RiEMannModule`;
+- ``from_checkpoint(ckpt, source)`` and class attributes ``name`` (the ``policy`` key of
+  model YAMLs and checkpoints), ``config_class`` and ``teacher_forcing`` (whether its steps
+  can be given true inputs, for diagnostics).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from riemann.data.batch import check_cloud
+from riemann.data.pointcloud import preprocess_cloud
+
+
+class ScenePolicy(nn.Module):
+    """The shared half of the contract: pre-processing and prediction on a raw scene."""
+
+    name: str
+    config_class: type
+    teacher_forcing: bool = False
+
+    @classmethod
+    def from_checkpoint(cls, ckpt: dict[str, Any], source: str = "checkpoint") -> ScenePolicy:
+        """A trained policy from a loaded checkpoint dict (it carries its own
+        configuration); errors name ``source``."""
+        try:
+            config = cls.config_class.from_dict(ckpt["policy_config"], source=source)
+            state = ckpt["state_dict"]
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"{source}: not a RiEMann training checkpoint ({e})") from e
+        policy = cls(config)
+        prefix = "policy."
+        weights = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+        policy.load_state_dict(policy.upgrade_weights(weights))
+        return policy.eval()
+
+    def upgrade_weights(self, weights: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Weights of a checkpoint written by an older version, as this one loads them."""
+        return weights
+
+    def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Crop, voxel grid and point budget of the configuration, on one raw scene."""
+        return preprocess_cloud(
+            np.asarray(xyz, dtype=np.float64),
+            np.asarray(rgb, dtype=np.float64),
+            self.config.preprocess,
+        )
+
+    @torch.no_grad()
+    def predict(self, xyz: np.ndarray, rgb: np.ndarray) -> dict[str, np.ndarray | None]:
+        """Pose (4x4), direction ((3,) or None) and the heat map's point ((3,): phi's
+        saliency point for RiEMann) for one raw scene given as numpy arrays."""
+        check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
+        xyz, rgb = self.preprocess(xyz, rgb)
+        param = next(self.parameters())
+        to = dict(dtype=param.dtype, device=param.device)
+        out = self([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
+        direction = None if out.direction is None else out.direction[0].cpu().double().numpy()
+        return {
+            "pose": out.pose[0].cpu().double().numpy(),
+            "direction": direction,
+            "saliency_point": out.saliency_point[0].cpu().double().numpy(),
+        }
