@@ -34,3 +34,28 @@ def test_perturbed_actions_mostly_fail(task, kind):
         env = make(task, "T", seed)
         fails += not run_episode(env, PerturbedExpert(env, "all", kind, rng)).success
     assert fails > len(SEEDS) / 2
+
+
+def test_a_run_of_some_tasks_keeps_the_other_tasks_rows(tmp_path):
+    """``--tasks turn_faucet`` replaces the faucet's rows and keeps the mug's; rows of
+    another episode count are not mixed in."""
+    from riemann.files import write_json
+    from riemann.sim.oracle import merged
+
+    old = {
+        "episodes": 20,
+        "perturbed_episodes": 20,
+        "oracle": {"mug_on_rack": {"T": 1}, "turn_faucet": {"T": 2}},
+        "perturbed": {"mug_on_rack": {"pick": 1}, "turn_faucet": {"grasp": 2}},
+    }
+    write_json(tmp_path / "oracle.json", old)
+    new = {
+        "episodes": 20,
+        "perturbed_episodes": 20,
+        "oracle": {"turn_faucet": {"T": 3}},
+        "perturbed": {"turn_faucet": {"grasp": 3}},
+    }
+    out = merged(tmp_path / "oracle.json", dict(new))
+    assert out["oracle"] == {"mug_on_rack": {"T": 1}, "turn_faucet": {"T": 3}}
+    assert out["perturbed"] == {"mug_on_rack": {"pick": 1}, "turn_faucet": {"grasp": 3}}
+    assert merged(tmp_path / "oracle.json", {**new, "episodes": 5})["oracle"] == new["oracle"]

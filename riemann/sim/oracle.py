@@ -12,6 +12,7 @@ setting, ``results/figures/sim_<task>_<setting>.png``.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -139,6 +140,24 @@ def markdown(report: dict) -> str:
     return "\n".join(lines)
 
 
+def merged(path: Path, report: dict) -> dict:
+    """``report`` with the rows of the tasks it did not run kept from the one at ``path``,
+    so that ``--tasks turn_faucet`` re-measures one task without dropping the others
+    (the timing is this run's)."""
+    if not path.exists():
+        return report
+    old = json.loads(path.read_text())
+    if (old.get("episodes"), old.get("perturbed_episodes")) != (
+        report["episodes"],
+        report["perturbed_episodes"],
+    ):
+        return report  # another episode count: the old rows are not comparable
+    for part in ("oracle", "perturbed"):
+        report[part] = {**old.get(part, {}), **report[part]}
+        report[part] = {t: report[part][t] for t in TASKS if t in report[part]}
+    return report
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=20)
@@ -222,6 +241,7 @@ def main(argv: list[str] | None = None) -> None:
         "execute_max_s": float(np.max(exe_t)),
         "make_median_s": float(np.median(make_t)),
     }
+    report = merged(args.out / "oracle.json", report)
     write_json(args.out / "oracle.json", report)
     write_text(args.out / "oracle.md", markdown(report))
     print(markdown(report))

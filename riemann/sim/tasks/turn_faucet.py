@@ -27,6 +27,13 @@ from riemann.sim.tasks.instances import all_instances
 TURN_THRESHOLD = np.deg2rad(60.0)
 TURN_STEP = 0.015  # metres per control step
 TURN_MAX_STEPS = 14
+FINGER_HALF_WIDTH = 0.00875
+# The closed fingers' clearance from the lever's side at the push pose. 4 mm made a
+# learnt push pose 3-10 mm off collide with the lever on the way down in 13 of 20 T
+# episodes (results/eval/turn_faucet/, session 8); 1 cm is the 3-10 mm a 2-core policy
+# misses by, and the turn's first step covers it.
+PUSH_CLEARANCE = 0.01
+BESIDE_LEVER = 0.03  # the grasp succeeds with the TCP within this of the lever's side
 
 
 class TurnFaucet(Task):
@@ -79,7 +86,7 @@ class TurnFaucet(Task):
     def push_pose(self) -> np.ndarray:
         """TCP beside the lever near its tip, fingers closed, approach down, x = tangent."""
         p = self.params
-        gap = p.handle_width / 2 + 0.00875 + 0.004
+        gap = p.handle_width / 2 + FINGER_HALF_WIDTH + PUSH_CLEARANCE
         z = 0.003 + p.handle_thickness / 2
         local = frame(
             np.array([0, 1.0, 0]),
@@ -151,11 +158,12 @@ class TurnFaucet(Task):
         return result(False, f"not turned: the handle turned {turned:.0f} of the 60 degrees needed")
 
     def _beside_lever(self, tcp: np.ndarray) -> bool:
-        """Whether the TCP is within 2 cm of the lever's side, at the lever's height."""
+        """Whether the TCP is within ``BESIDE_LEVER`` of the lever's side, at the lever's
+        height."""
         local = np.linalg.inv(self.handle_frame()) @ tcp
         x, y, z = local[:3, 3]
         p = self.params
         near_x = -0.005 <= x <= p.handle_length + 0.005
-        near_y = abs(y) <= p.handle_width / 2 + 0.02
+        near_y = abs(y) <= p.handle_width / 2 + BESIDE_LEVER
         near_z = -0.01 <= z <= p.handle_thickness + 0.015
         return bool(near_x and near_y and near_z)
