@@ -303,11 +303,14 @@ def write_table(study: optuna.Study, sweep: Sweep, results: Path) -> Path:
 
 
 # -- the two kinds of cell -------------------------------------------------------------
-def _recipe_overrides(recipe: Path) -> dict:
-    """A recipe's own ``model.model_overrides`` (a cell's are merged into them, since a
-    command-line dict replaces the recipe's)."""
-    model = (yaml.safe_load(Path(recipe).read_text()) or {}).get("model") or {}
-    return model.get("model_overrides") or {}
+def _recipe_overrides(recipes: tuple[Path, ...]) -> dict:
+    """A stage's recipes' own ``model.model_overrides``, merged in the order they are given
+    (a cell's are merged into them, since a command-line dict replaces the recipes')."""
+    merged: dict = {}
+    for recipe in recipes:
+        model = (yaml.safe_load(Path(recipe).read_text()) or {}).get("model") or {}
+        merged = deep_merge(merged, model.get("model_overrides") or {})
+    return merged
 
 
 def physics_sweep(
@@ -338,10 +341,10 @@ def physics_sweep(
             stage: [
                 *preset.fit_args(stage, data),
                 "--model.model_overrides="
-                + json.dumps(deep_merge(_recipe_overrides(recipe), overrides(params))),
+                + json.dumps(deep_merge(_recipe_overrides(recipes), overrides(params))),
                 *fit_args(params),
             ]
-            for stage, recipe in preset.recipes.items()
+            for stage, recipes in preset.recipes.items()
         }
 
     def evaluate(params: Params, checkpoints: dict[str, Path], trial_dir: Path) -> Metrics:

@@ -112,3 +112,16 @@ def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrid
     )
     assert overrides["anchor"] is True and overrides["saliency"]["layers"] == 3, "the recipe's own"
     assert (overrides["r1"], overrides["r2"]) == (0.12, 0.02), "and the cell's"
+
+
+def test_a_stage_with_several_recipes_gets_their_overrides_merged_in_order(tmp_path):
+    from riemann.sweep import _recipe_overrides
+
+    first, second = tmp_path / "first.yaml", tmp_path / "second.yaml"
+    first.write_text("model:\n  model_overrides: {r1: 0.1, saliency: {layers: 2, radius: 0.06}}\n")
+    second.write_text("model:\n  model_overrides: {direction: true, saliency: {layers: 3}}\n")
+    assert _recipe_overrides((first, second)) == {
+        "r1": 0.1,
+        "direction": True,
+        "saliency": {"layers": 3, "radius": 0.06},
+    }
