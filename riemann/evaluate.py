@@ -31,10 +31,10 @@ from tqdm import tqdm
 from riemann.data.demo import Demo, list_demos, read_demo
 from riemann.files import write_json
 from riemann.geometry import geodesic_distance, rotation_angle
-from riemann.policy import TeacherForcing, TrainedPolicy, load_policy
+from riemann.policy import ScenePolicy, TeacherForcing, load_policy
 
 
-def stage_errors(policy: TrainedPolicy, demo: Demo) -> tuple[dict[str, float], np.ndarray]:
+def stage_errors(policy: ScenePolicy, demo: Demo) -> tuple[dict[str, float], np.ndarray]:
     """Where a prediction goes wrong: each stage's error, alone and given true inputs,
     and the predicted pose (4x4, what ``policy.predict`` returns).
 
@@ -80,7 +80,7 @@ def stage_errors(policy: TrainedPolicy, demo: Demo) -> tuple[dict[str, float], n
     return errors, pose
 
 
-def evaluate_demos(policy: TrainedPolicy, directory: str | Path) -> dict:
+def evaluate_demos(policy: ScenePolicy, directory: str | Path) -> dict:
     """Per-episode geodesic distance and :func:`stage_errors`; means over the folder.
 
     The first episode's scene and poses are kept under ``"example"`` for figures.

@@ -86,7 +86,7 @@ def plot_saliency(
     """What a policy saw and did on one scene: left, the whole pre-processed cloud coloured
     by phi's saliency weights; right, the points within ``zoom`` of the expert's target in
     their own colours, with the expert's (solid) and the predicted (dashed) gripper frames.
-    ``policy``: any :data:`riemann.policy.TrainedPolicy` (the baseline's map lies over its
+    ``policy``: any :class:`riemann.policy.ScenePolicy` (the baseline's map lies over its
     first level's centres)."""
     pts, col = policy.preprocess(xyz, rgb)
     param = next(policy.parameters())

@@ -1,6 +1,6 @@
 """Trained policies in the simulator: the join of :mod:`riemann.policy` and :mod:`riemann.sim`.
 
-:class:`NetworkPolicy` puts one trained policy (:data:`riemann.policy.TrainedPolicy`) per stage
+:class:`NetworkPolicy` puts one trained policy (:class:`riemann.policy.ScenePolicy`) per stage
 behind the runner's policy protocol (the expert acts in stages without a checkpoint);
 :func:`evaluate_in_physics` runs test episodes of every setting with it and aggregates
 them the way paper Tables 1-3 report: success with a Wilson 95 % interval, per-stage
@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from riemann.files import write_json, write_text
 from riemann.metrics import count_failures, summary, wilson_interval
-from riemann.policy import TrainedPolicy, policy_from_checkpoint
+from riemann.policy import ScenePolicy, policy_from_checkpoint
 from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
 from riemann.sim.runner import (
     Action,
@@ -48,7 +48,7 @@ class CheckpointError(ValueError):
 class StageNetwork:
     """A trained policy for one stage and where it came from."""
 
-    policy: TrainedPolicy
+    policy: ScenePolicy
     path: Path
     fingerprint: str  # of the checkpoint file's bytes
     demos: dict[str, Any] = field(default_factory=dict)  # what it was trained on, if recorded
@@ -104,7 +104,7 @@ class NetworkPolicy:
     stage.
     """
 
-    def __init__(self, networks: dict[str, TrainedPolicy], fallback: Policy | None = None):
+    def __init__(self, networks: dict[str, ScenePolicy], fallback: Policy | None = None):
         self.networks, self.fallback = networks, fallback
         self.predict_s: dict[str, list[float]] = {stage: [] for stage in networks}
 
@@ -241,7 +241,7 @@ def evaluate_in_physics(
     return report
 
 
-def _figure_recorder(policies: dict[str, TrainedPolicy], path: Path | None, task, setting, seed):
+def _figure_recorder(policies: dict[str, ScenePolicy], path: Path | None, task, setting, seed):
     """A runner recorder that draws the first network stage of the episode to ``path``."""
     if path is None:
         return None

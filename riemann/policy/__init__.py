@@ -27,18 +27,15 @@ import yaml
 
 from riemann.policy.baseline import BaselineConfig, PointNetPolicy
 from riemann.policy.config import LossConfig, PolicyConfig, deep_merge, resolve_config_path
+from riemann.policy.contract import ScenePolicy
 from riemann.policy.loss import policy_loss
 from riemann.policy.model import RiEMannPolicy
 from riemann.policy.output import PolicyOutput, TeacherForcing
 
-TrainedPolicy = RiEMannPolicy | PointNetPolicy
-POLICIES: dict[str, type[RiEMannPolicy] | type[PointNetPolicy]] = {
-    RiEMannPolicy.name: RiEMannPolicy,
-    PointNetPolicy.name: PointNetPolicy,
-}
+POLICIES: dict[str, type[ScenePolicy]] = {cls.name: cls for cls in (RiEMannPolicy, PointNetPolicy)}
 
 
-def policy_class(name: Any, source: str) -> type[RiEMannPolicy] | type[PointNetPolicy]:
+def policy_class(name: Any, source: str) -> type[ScenePolicy]:
     """The class a ``policy`` key names; the error names ``source`` and the choices."""
     if name not in POLICIES:
         raise ValueError(f"{source}: policy must be one of {sorted(POLICIES)}, got {name!r}")
@@ -59,13 +56,13 @@ def policy_config_from_yaml(
     return cls.config_class.from_dict(data, source=str(path))
 
 
-def policy_from_yaml(path: str | Path, overrides: dict[str, Any] | None = None) -> TrainedPolicy:
+def policy_from_yaml(path: str | Path, overrides: dict[str, Any] | None = None) -> ScenePolicy:
     """An untrained policy of the class the model YAML's ``policy`` key names."""
     config = policy_config_from_yaml(path, overrides)
     return POLICIES[config.policy_name](config)
 
 
-def policy_from_checkpoint(ckpt: dict[str, Any], source: str = "checkpoint") -> TrainedPolicy:
+def policy_from_checkpoint(ckpt: dict[str, Any], source: str = "checkpoint") -> ScenePolicy:
     """A trained policy from a loaded checkpoint dict (written before the ``policy`` key
     existed: RiEMann); errors name ``source``."""
     if not isinstance(ckpt, dict):
@@ -74,7 +71,7 @@ def policy_from_checkpoint(ckpt: dict[str, Any], source: str = "checkpoint") -> 
     return cls.from_checkpoint(ckpt, source)
 
 
-def load_policy(checkpoint_path: str | Path, map_location: str = "cpu") -> TrainedPolicy:
+def load_policy(checkpoint_path: str | Path, map_location: str = "cpu") -> ScenePolicy:
     """A trained policy, of whichever class, from a training checkpoint file."""
     ckpt = torch.load(checkpoint_path, map_location=map_location, weights_only=True)
     return policy_from_checkpoint(ckpt, str(checkpoint_path))
@@ -85,7 +82,7 @@ __all__ = [
     "BaselineConfig",
     "LossConfig",
     "PointNetPolicy",
-    "TrainedPolicy",
+    "ScenePolicy",
     "PolicyConfig",
     "PolicyOutput",
     "RiEMannPolicy",

@@ -290,9 +290,6 @@ class PointNetPolicy(ScenePolicy):
         terms["total"] = total if position_only else total + loss.axis_weight * orientation
         return terms
 
-    def calibrate(self, xyz: list[torch.Tensor], pose: torch.Tensor) -> None:
-        """Nothing to set from the demos: the offset is regressed."""
-
     def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
         """The encoder and heat map at ``lr_translation``, the pose head at
         ``lr_orientation``."""

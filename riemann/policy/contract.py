@@ -6,8 +6,8 @@ says how a raw scene is cropped, voxelised and sampled), a ``forward`` on clouds
 returns translation, rotation, pose, direction and its heat map's point, and:
 
 - ``predict(xyz, rgb)`` on one raw numpy scene (here, shared);
-- ``training_loss(batch, loss, position_only, roi_jitter)``, ``calibrate(xyz, pose)`` and
-  ``parameter_groups()`` for :class:`riemann.module.RiEMannModule`;
+- ``training_loss``, ``calibrate`` and ``parameter_groups`` for
+  :class:`riemann.module.RiEMannModule` (declared here, given by each policy);
 - ``from_checkpoint(ckpt, source)`` and class attributes ``name`` (the ``policy`` key of
   model YAMLs and checkpoints), ``config_class`` and ``teacher_forcing`` (whether its steps
   can be given true inputs, for diagnostics).
@@ -23,6 +23,7 @@ from torch import nn
 
 from riemann.data.batch import check_cloud
 from riemann.data.pointcloud import preprocess_cloud
+from riemann.policy.config import LossConfig
 
 
 class ScenePolicy(nn.Module):
@@ -46,6 +47,25 @@ class ScenePolicy(nn.Module):
         weights = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
         policy.load_state_dict(policy.upgrade_weights(weights))
         return policy.eval()
+
+    def training_loss(
+        self,
+        batch: dict[str, Any],
+        loss: LossConfig,
+        position_only: bool = False,
+        roi_jitter: float = 0.0,
+    ) -> dict[str, torch.Tensor]:
+        """The loss terms of one training batch (``"total"`` is minimised); the orientation
+        terms are dropped while ``position_only``."""
+        raise NotImplementedError(f"{type(self).__name__} does not define its training loss")
+
+    def calibrate(self, xyz: list[torch.Tensor], pose: torch.Tensor) -> None:
+        """Constants of the task set from the training demos (clouds ``xyz``, target poses
+        ``pose`` (B, 4, 4)) before the first step; by default there are none."""
+
+    def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
+        """The parameters by the learning rate they take (``lr_<name>`` of the module)."""
+        raise NotImplementedError(f"{type(self).__name__} does not group its parameters")
 
     def upgrade_weights(self, weights: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Weights of a checkpoint written by an older version, as this one loads them."""
