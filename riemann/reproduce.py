@@ -293,7 +293,7 @@ def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str,
                     f"{paper.PREDICT_SECONDS:.2f}",
                     f"{train['peak_rss_gb']:.2f}" if train else "-",
                     f"{paper.TRAINING_MEMORY_GB:.0f}",
-                    f"{train['train_s'] / 60:.1f}" if train else "-",
+                    _train_minutes(train),
                     f"{rep['wall_s'] / 60:.1f}",
                 ]
             )
@@ -308,6 +308,14 @@ def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str,
 def _paper_cell(numbers: dict, task: str, setting: str, fmt: str) -> str:
     value = numbers.get(task, {}).get(setting)
     return "-" if value is None else fmt.format(value)
+
+
+def _train_minutes(train: dict) -> str:
+    """A stage's training minutes; a run resumed from ``last.ckpt`` measured only its own
+    part, and says so."""
+    if not train:
+        return "-"
+    return f"{train['train_s'] / 60:.1f}" + (" (resumed run only)" if train.get("resumed") else "")
 
 
 def _stage_success(setting: dict | None, stage: str) -> str:
