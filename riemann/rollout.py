@@ -302,6 +302,14 @@ def aggregate(
     return report
 
 
+def _mean_median(summary: dict) -> tuple[str, str]:
+    """A summary's mean and median, or "-" where no episode gave a value (a stage none
+    reached)."""
+    if not summary["n"]:
+        return "-", "-"
+    return f"{summary['mean']:.3f}", f"{summary['median']:.3f}"
+
+
 def report_rows(report: dict) -> tuple[list[str], list[list]]:
     """The report as one row per setting: success, interval, each stage's D_geo."""
     stages = STAGES[report["task"]]
@@ -318,10 +326,10 @@ def report_rows(report: dict) -> tuple[list[str], list[list]]:
             f"[{lo:.2f}, {hi:.2f}]",
         ]
         for stage in stages:
-            g = r["stages"][stage]
-            row += [f"{g['geodesic']['mean']:.3f}", f"{g['geodesic']['median']:.3f}", g["acted_by"]]
+            g = r["stages"][stage]["geodesic"]
+            row += [*_mean_median(g), r["stages"][stage]["acted_by"]]
         fails = "; ".join(f"{k} ({v})" for k, v in r["failures"].items()) or "none"
-        row += [f"{r['predict_s']['median']:.3f}", fails]
+        row += [_mean_median(r["predict_s"])[1], fails]
         rows.append(row)
     return header, rows
 

@@ -17,7 +17,7 @@ from riemann.reproduce import (
     shipped_checkpoint,
     write_tables,
 )
-from riemann.rollout import aggregate
+from riemann.rollout import aggregate, report_rows
 from riemann.sim import STAGES, TASKS
 
 
@@ -146,3 +146,11 @@ def test_a_shipped_checkpoint_keeps_what_acting_needs_and_drops_the_optimizer(tm
     shipped = torch.load(tmp_path / "shipped" / "pick.ckpt", weights_only=True)
     assert set(shipped) == {"state_dict", "policy_config", "demos"}
     assert torch.equal(shipped["state_dict"]["policy.w"], torch.ones(3))
+
+
+def test_the_evaluation_rows_show_a_dash_for_a_stage_no_episode_reached():
+    report = aggregate("mug_on_rack", {"pick": Net()}, ["T"], [episode("T", 100_000, False, 0.3)])
+    header, [row] = report_rows(report)
+    cell = dict(zip(header, row, strict=True))
+    assert (cell["pick D_geo mean"], cell["pick D_geo median"]) == ("0.300", "0.300")
+    assert (cell["place D_geo mean"], cell["place D_geo median"]) == ("-", "-")
