@@ -7,6 +7,11 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
+from lightning.pytorch.callbacks import Timer
+
+from riemann.files import write_json
+
+TRAINING_TIME = "training_time.json"  # written under the run's root when training ends
 
 
 class RecordDemos(L.Callback):
@@ -26,6 +31,30 @@ class RecordDemos(L.Callback):
             "seeds": sorted(dm.train_seeds),
             "files": [p.name for p in dm.train_files],
         }
+
+
+class TrainingClock(Timer):
+    """Lightning's :class:`Timer`, whose elapsed training time every checkpoint carries, so
+    that a run resumed from ``last.ckpt`` goes on counting; when training ends it writes
+    ``<default_root_dir>/training_time.json``: ``train_s`` (the whole training, validation
+    included, over every resume) and ``resumed_after_s`` (what the checkpoint it resumed
+    from had counted; 0 for a fresh run or a checkpoint written before this clock)."""
+
+    def __init__(self) -> None:
+        super().__init__(duration=None)
+        self.resumed_after_s = 0.0
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        super().load_state_dict(state_dict)
+        self.resumed_after_s = float(state_dict.get("time_elapsed", {}).get("train", 0.0))
+
+    def on_train_end(self, trainer, pl_module) -> None:
+        super().on_train_end(trainer, pl_module)
+        if trainer.is_global_zero:
+            write_json(
+                Path(trainer.default_root_dir) / TRAINING_TIME,
+                {"train_s": self.time_elapsed("train"), "resumed_after_s": self.resumed_after_s},
+            )
 
 
 def best_checkpoint(trainer: L.Trainer) -> Path | None:

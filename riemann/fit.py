@@ -8,7 +8,8 @@ demonstrations, generated and cached on first use). Any option can be overridden
 Every output goes under ``--trainer.default_root_dir``: checkpoint callbacks without a
 ``dirpath`` write to ``<root>/checkpoints``, and ``logger: true`` means a CSV log and an
 offline wandb run under ``<root>``. Every checkpoint records the demonstrations it was
-trained on (:class:`riemann.callbacks.RecordDemos`).
+trained on (:class:`riemann.callbacks.RecordDemos`) and how long it has trained, over
+every resume (:class:`riemann.callbacks.TrainingClock`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import sys
 from lightning.pytorch.cli import LightningCLI
 from lightning.pytorch.loggers import CSVLogger, Logger, WandbLogger
 
-from riemann.callbacks import RecordDemos
+from riemann.callbacks import RecordDemos, TrainingClock
 from riemann.data.datamodule import RiEMannDataModule
 from riemann.module import RiEMannModule
 from riemann.policy import policy_config_from_yaml
@@ -83,7 +84,7 @@ def main(args: list[str] | None = None) -> RiEMannCLI:
         args=args,
         parser_kwargs={"fit": {"default_config_files": [str(p) for p in DEFAULT_CONFIGS]}},
         save_config_kwargs={"overwrite": True},
-        trainer_defaults={"callbacks": [RecordDemos()]},
+        trainer_defaults={"callbacks": [RecordDemos(), TrainingClock()]},
     )
 
 

@@ -155,6 +155,7 @@ def train_stage(
         "train_s": run.train_s,
         "peak_rss_gb": run.peak_rss_gb,
         "resumed": run.resumed,
+        "whole_training_timed": run.whole_training_timed,
         "fit_args": list(fit_args),
     }
     write_json(record_path, record)
@@ -311,11 +312,13 @@ def _paper_cell(numbers: dict, task: str, setting: str, fmt: str) -> str:
 
 
 def _train_minutes(train: dict) -> str:
-    """A stage's training minutes; a run resumed from ``last.ckpt`` measured only its own
-    part, and says so."""
+    """A stage's training minutes; a run resumed from a checkpoint that carried no clock
+    (written before :class:`riemann.callbacks.TrainingClock`) timed only its own part, and
+    says so."""
     if not train:
         return "-"
-    return f"{train['train_s'] / 60:.1f}" + (" (resumed run only)" if train.get("resumed") else "")
+    whole = train.get("whole_training_timed", not train.get("resumed"))
+    return f"{train['train_s'] / 60:.1f}" + ("" if whole else " (resumed run only)")
 
 
 def _stage_success(setting: dict | None, stage: str) -> str:

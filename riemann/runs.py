@@ -8,13 +8,15 @@ Used by the commands that train many policies in one run (:mod:`riemann.reproduc
 from __future__ import annotations
 
 import ctypes
+import json
 import os
 import signal
 import subprocess
 import sys
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+
+from riemann.callbacks import TRAINING_TIME
 
 
 @dataclass(frozen=True)
@@ -23,9 +25,10 @@ class FitRun:
 
     root: Path
     checkpoint: Path  # the best checkpoint by validation D_geo, else the last
-    train_s: float
-    peak_rss_gb: float
+    train_s: float  # the training loop's seconds, over every resume (TrainingClock)
+    peak_rss_gb: float  # this process's peak only
     resumed: bool  # it went on from an interrupted run's last.ckpt
+    whole_training_timed: bool  # False: resumed from a checkpoint without a clock
 
     def to_dict(self) -> dict:
         return {k: str(v) if isinstance(v, Path) else v for k, v in asdict(self).items()}
@@ -41,9 +44,9 @@ def _die_with_parent() -> None:
 def fit_in_subprocess(args: list[str], root: Path, quiet: bool = False) -> FitRun:
     """Run ``python -m riemann.fit ARGS --trainer.default_root_dir=ROOT`` and wait for it.
 
-    An interrupted run under ``root`` goes on from its ``last.ckpt``. Raises RuntimeError
-    if the training fails; ``quiet`` sends its output to ``root/fit.log`` instead of the
-    terminal.
+    An interrupted run under ``root`` goes on from its ``last.ckpt``, and its training time
+    from what that checkpoint had counted. Raises RuntimeError if the training fails;
+    ``quiet`` sends its output to ``root/fit.log`` instead of the terminal.
     """
     root = Path(root)
     last = root / "checkpoints" / "last.ckpt"
@@ -52,9 +55,10 @@ def fit_in_subprocess(args: list[str], root: Path, quiet: bool = False) -> FitRu
     if resumed:
         command.append(f"--ckpt_path={last}")
     root.mkdir(parents=True, exist_ok=True)
+    clock = root / TRAINING_TIME
+    clock.unlink(missing_ok=True)  # a finished run's, not this one's
     log = open(root / "fit.log", "a") if quiet else None  # noqa: SIM115 (closed below)
     print(f"training: {' '.join(command[1:])}", flush=True)
-    t0 = time.perf_counter()
     try:
         child = subprocess.Popen(
             command,
@@ -70,11 +74,15 @@ def fit_in_subprocess(args: list[str], root: Path, quiet: bool = False) -> FitRu
     if code != 0:
         where = f"; see {root / 'fit.log'}" if quiet else "; see the output above"
         raise RuntimeError(f"riemann.fit under {root} failed (exit status {code}){where}")
+    if not clock.is_file():
+        raise RuntimeError(f"riemann.fit under {root} finished without writing {clock}")
+    timed = json.loads(clock.read_text())
     best = sorted((root / "checkpoints").glob("best-*.ckpt"))
     return FitRun(
         root=root,
         checkpoint=best[-1] if best else last,
-        train_s=time.perf_counter() - t0,
+        train_s=timed["train_s"],
         peak_rss_gb=usage.ru_maxrss * 1024 / 1e9,  # Linux reports KiB
         resumed=resumed,
+        whole_training_timed=not resumed or timed["resumed_after_s"] > 0,
     )

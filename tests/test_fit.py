@@ -96,13 +96,17 @@ def test_default_root_dir_moves_every_output(synthetic_root, tmp_path, monkeypat
 def test_interrupted_training_resumes_from_last_checkpoint(synthetic_root, tmp_path):
     main(fit_args(synthetic_root, tmp_path, 1))  # "interrupted" after its first epoch
     assert logged_epochs(tmp_path, 0) == [0]
-    cli = main(
-        fit_args(
-            synthetic_root, tmp_path, 3, f"--ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}"
-        )
-    )
+    first = json.loads((tmp_path / "training_time.json").read_text())
+    assert first["train_s"] > 0 and first["resumed_after_s"] == 0
+    last = tmp_path / "checkpoints" / "last.ckpt"
+    counted = torch.load(last, weights_only=True)["callbacks"]["TrainingClock"]
+    cli = main(fit_args(synthetic_root, tmp_path, 3, f"--ckpt_path={last}"))
     assert logged_epochs(tmp_path, 1) == [1, 2]  # continued at epoch 1, not from scratch
     assert cli.trainer.current_epoch == 3
+    # The clock went on from what the checkpoint had counted, not from zero.
+    second = json.loads((tmp_path / "training_time.json").read_text())
+    assert second["resumed_after_s"] == pytest.approx(counted["time_elapsed"]["train"])
+    assert second["train_s"] > second["resumed_after_s"] > 0
 
 
 def test_last_checkpoint_is_the_last_epoch_even_when_validation_stops_improving(

@@ -81,7 +81,7 @@ class Net:
 
 
 def write_evaluation(
-    results: Path, policy: str, episodes: list[dict], recipe: str, resumed: bool = False
+    results: Path, policy: str, episodes: list[dict], recipe: str, resumed: dict | None = None
 ) -> None:
     settings = sorted({e["setting"] for e in episodes}, key=["T", "NP"].index)
     report = aggregate("mug_on_rack", {"pick": Net()}, settings, episodes)
@@ -90,7 +90,7 @@ def write_evaluation(
     write_json(root / "eval" / "mug_on_rack" / "evaluation.json", report)
     write_json(
         shipped_checkpoint("mug_on_rack", "pick", root).with_suffix(".json"),
-        {"recipe": recipe, "peak_rss_gb": 1.5, "train_s": 300.0, "resumed": resumed},
+        {"recipe": recipe, "peak_rss_gb": 1.5, "train_s": 300.0, **(resumed or {})},
     )
 
 
@@ -101,10 +101,12 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
         episode("NP", 100_000, True, 0.2),
         episode("NP", 100_001, True, 0.4),
     ]
-    write_evaluation(tmp_path, "riemann", eps, "conf/recipe/sim_pick.yaml")
+    whole = {"resumed": True, "whole_training_timed": True}  # the clock went on counting
+    write_evaluation(tmp_path, "riemann", eps, "conf/recipe/sim_pick.yaml", whole)
     baseline = [episode("T", 100_000, True, 0.5), episode("T", 100_001, True, 0.7)]
     recipes = "conf/recipe/pointnet2.yaml conf/recipe/sim_turn.yaml"
-    write_evaluation(tmp_path, "pointnet2", baseline, recipes, resumed=True)
+    older = {"resumed": True}  # a record from before the training clock
+    write_evaluation(tmp_path, "pointnet2", baseline, recipes, older)
     t1, t1b, t2, t3 = (p.read_text() for p in write_tables(tmp_path))
     # T: 1 of 2, Wilson [0.09, 0.91]; NP: 2 of 2, [0.34, 1.00]; paper 1.00 and 0.95.
     ours = "| mug_on_rack | riemann (RiEMann) | 0.50 [0.09, 0.91] | 1.00 | - | 0.90 |"
@@ -125,7 +127,8 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
     row = f"| 0.050 | {paper.PREDICT_SECONDS:.2f} | 1.50 |"
     assert "| mug_on_rack | riemann | pick | sim_pick " + row in t3
     assert "| mug_on_rack | pointnet2 | pick | pointnet2+sim_turn " + row in t3
-    # Training minutes; a run resumed from last.ckpt timed only its own part and says so.
+    # Training minutes over every resume; a run resumed from a checkpoint without a clock
+    # timed only its own part and says so.
     assert "| 1.50 | 11 | 5.0 | 0.2 |" in t3
     assert "| 1.50 | 11 | 5.0 (resumed run only) | 0.2 |" in t3
     assert (tmp_path / "tables" / "table1_success.csv").exists()
