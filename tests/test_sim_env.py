@@ -160,3 +160,16 @@ def test_the_table_share_splits_the_budget_between_table_and_scene():
     assert len(shared.xyz) == len(plain.xyz) == 1000
     assert (shared.ids == 0).sum() == 200
     assert (shared.ids == 1).sum() > 3 * (plain.ids == 1).sum()
+
+
+@pytest.mark.parametrize("seed", [0, 100_002])
+def test_the_plane_hangs_level_in_the_experts_grasp(seed):
+    # Taken 4.5 cm ahead of its centre of mass, the plane pivoted between the fingers by
+    # 45 degrees in these two episodes, and the place target moved with it.
+    env = make("plane_on_shelf", "T", seed)
+    assert env.execute("pick", env.expert("pick")["pose"])["success"]
+    task = env.task
+    in_hand = np.linalg.inv(task.gripper.tcp_pose()) @ task.target_pose()
+    drift = in_hand[:3, :3] @ task.grasp()[:3, :3]  # identity if it hangs as grasped
+    angle = np.degrees(np.arccos(np.clip((np.trace(drift) - 1) / 2, -1, 1)))
+    assert angle < 10, f"the plane pivoted by {angle:.0f} degrees in the grasp"

@@ -48,8 +48,14 @@ class PlaneParams:
             raise ValueError(f"plane {self.name!r}: span must exceed the fuselage width")
 
     def grasp_x(self) -> float:
-        """Where the gripper takes the body: just ahead of the wings' leading edge."""
-        return self.wing_x + self.chord / 2 + 0.022
+        """Where the gripper takes the body: over the centre of mass (the parts are of one
+        density), so that the plane hangs level between the fingers. Taken 4.5 cm ahead of
+        it, just ahead of the wings, the plane pivoted in the grasp by up to 45 degrees
+        (8 of 15 training demos): the place target, which undoes the grasp as it really is,
+        then moved with something the policy's view of the shelf does not contain."""
+        parts = plane_parts(self)
+        volume = sum(part.volume for part in parts)
+        return float(sum(part.volume * part.center_mass[0] for part in parts) / volume)
 
 
 def _octagon(x: float, width: float, height: float, z0: float) -> np.ndarray:

@@ -5,8 +5,8 @@ level within 20 degrees, inside the supports' span, with its lowest point above 
 bottom board (which it must not touch).
 
 A user's plane mesh (``make(..., user_mesh=...)``) replaces the geometry only: the grasp
-and the goal still come from the drawn instance's parameters (the grasp just ahead of the
-wings, the goal on the supports), so the mesh must follow the plane frame of
+and the goal still come from the drawn instance's parameters (the grasp over its centre of
+mass, the goal on the supports), so the mesh must follow the plane frame of
 :mod:`riemann.assets.plane` with similar proportions.
 """
 
@@ -48,7 +48,7 @@ class PlaneOnShelf(PickAndPlace):
         return self.plane
 
     def grasp(self) -> np.ndarray:
-        """``G``: from above, just ahead of the wings, closing across the fuselage."""
+        """``G``: from above, over the centre of mass, closing across the fuselage."""
         p = self.params
         return frame(
             np.array([-1.0, 0, 0]),
