@@ -7,9 +7,11 @@ For every episode seed ``seed .. seed + episodes - 1`` the expert runs the episo
 expert's target are written as ``<out>/<task>/<stage>/<setting>/episode_XXXXXX.npz`` (see
 :mod:`riemann.data.demo`), so the next stage sees the state the expert left. An episode
 whose expert action fails in physics keeps the stages written before the failure and is
-reported at the end. An episode whose files all exist is skipped (``skip_existing``), so
-an interrupted run resumes. Demonstration seeds are 0 to 99 999; 100 000 and above are the
-test seeds of evaluation (see :mod:`riemann.sim`), and are refused here.
+reported at the end. An episode whose files all exist, made by the task's current
+version (:attr:`riemann.sim.tasks.base.Task.version`), is skipped (``skip_existing``), so
+an interrupted run resumes and a cache made before a change to the task is made again.
+Demonstration seeds are 0 to 99 999; 100 000 and above are the test seeds of evaluation
+(see :mod:`riemann.sim`), and are refused here.
 """
 
 from __future__ import annotations
@@ -20,9 +22,17 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from riemann.data.demo import Demo, demo_dir, demo_filename, write_demo
+from riemann.data.demo import (
+    Demo,
+    DemoFormatError,
+    demo_dir,
+    demo_filename,
+    read_demo,
+    write_demo,
+)
 from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, RenderDeviceError, make
 from riemann.sim.runner import Expert, Observation, run_episode
+from riemann.sim.tasks import TASK_CLASSES
 
 
 def check_demo_seeds(first: int, episodes: int) -> None:
@@ -35,6 +45,17 @@ def check_demo_seeds(first: int, episodes: int) -> None:
             f"(seeds from {DEMO_SEEDS.stop} on are the test seeds of evaluation), "
             f"got {first}..{last}"
         )
+
+
+def is_current(path: Path, task: str) -> bool:
+    """Whether ``path`` is a readable demonstration made by ``task``'s current version
+    (files from before versions were recorded are version 1)."""
+    if not path.exists():
+        return False
+    try:
+        return read_demo(path).meta.get("task_version", 1) == TASK_CLASSES[task].version
+    except DemoFormatError:  # truncated by an interrupted run: made again
+        return False
 
 
 def generate(
@@ -53,7 +74,7 @@ def generate(
     written, failures = 0, []
     for s in tqdm(range(seed, seed + episodes), desc=f"{task}/{setting}", unit="episode"):
         paths = {st: demo_dir(out, task, st, setting) / demo_filename(s) for st in STAGES[task]}
-        if skip_existing and all(p.exists() for p in paths.values()):
+        if skip_existing and all(is_current(p, task) for p in paths.values()):
             continue
         env = make(task, setting, s, n_points=n_points, user_mesh=mesh, instance=instance)
 

@@ -47,3 +47,19 @@ def test_cli_reports_a_bad_mesh_file_without_a_traceback(tmp_path, capsys):
         ]
     )
     assert code == 2 and "no such mesh file" in capsys.readouterr().err
+
+
+def test_cached_demos_are_kept_unless_the_task_changed_since(tmp_path, monkeypatch):
+    from riemann.demos import generate
+    from riemann.sim.tasks import TASK_CLASSES
+
+    assert generate("mug_on_rack", "T", 1, 3, tmp_path, skip_existing=True) == (2, [])
+    pick = demo_dir(tmp_path, "mug_on_rack", "pick", "T") / demo_filename(3)
+    assert read_demo(pick).meta["task_version"] == TASK_CLASSES["mug_on_rack"].version
+    assert generate("mug_on_rack", "T", 1, 3, tmp_path, skip_existing=True) == (0, [])
+    # A change that moves the expert's targets bumps the version: the cache is made again.
+    monkeypatch.setattr(TASK_CLASSES["mug_on_rack"], "version", 7)
+    assert generate("mug_on_rack", "T", 1, 3, tmp_path, skip_existing=True) == (2, [])
+    assert read_demo(pick).meta["task_version"] == 7
+    pick.write_bytes(pick.read_bytes()[:1000])  # truncated by an interrupted run
+    assert generate("mug_on_rack", "T", 1, 3, tmp_path, skip_existing=True) == (2, [])

@@ -146,9 +146,11 @@ class Env:
         return self.task.execute(stage, pose, direction, observe)
 
     def meta(self, stage: str) -> dict:
-        """Demonstration metadata of ``stage``: task, setting, seed, instances and poses."""
+        """Demonstration metadata of ``stage``: task and its version, setting, seed,
+        instances and poses."""
         return {
             "task": self.task_name,
+            "task_version": self.task.version,
             "stage": stage,
             "setting": self.setting,
             "seed": self.seed,

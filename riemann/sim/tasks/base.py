@@ -89,10 +89,14 @@ class Task:
 
     A task declares its ``stages`` (from :data:`~riemann.sim.settings.STAGES`) and the
     ``direction_stages`` among them, which execute a motion along a direction that is
-    re-read from a fresh observation at every control step (a closed loop).
+    re-read from a fresh observation at every control step (a closed loop). Its
+    ``version`` goes up with every change that moves the expert's targets; demonstrations
+    record it, so that cached ones of another version are made again
+    (:func:`riemann.demos.generate`).
     """
 
     name: str = ""
+    version: int = 1
     direction_stages: tuple[str, ...] = ()
     target_parts: list[trimesh.Trimesh]
     receiver_pose: np.ndarray | None = None

@@ -25,6 +25,7 @@ class PlaneOnShelf(PickAndPlace):
     """Pick the plane by the middle of its body; put it on the shelf's two supports."""
 
     name = "plane_on_shelf"
+    version = 2  # 2: the grasp over the centre of mass (it pivoted 4.5 cm ahead of it)
 
     def __init__(self, scene, layout, gripper, user_mesh=None):
         super().__init__(scene, layout, gripper, user_mesh)

@@ -40,6 +40,7 @@ class TurnFaucet(Task):
     """Reach the push pose beside the lever tip; push along the opening direction."""
 
     name = "turn_faucet"
+    version = 2  # 2: the push pose 1 cm beside the lever (4 mm before)
     direction_stages = ("turn",)
 
     def __init__(self, scene, layout, gripper, user_mesh=None):
