@@ -173,3 +173,14 @@ def test_the_plane_hangs_level_in_the_experts_grasp(seed):
     drift = in_hand[:3, :3] @ task.grasp()[:3, :3]  # identity if it hangs as grasped
     angle = np.degrees(np.arccos(np.clip((np.trace(drift) - 1) / 2, -1, 1)))
     assert angle < 10, f"the plane pivoted by {angle:.0f} degrees in the grasp"
+
+
+@pytest.mark.parametrize("up", [-0.005, 0.005])
+def test_a_plane_grasp_5_mm_off_in_height_still_holds_through_the_place(up):
+    # At 0.6 body heights a grasp 3 mm too high closed on the upper chamfer and the plane
+    # slid out in the carry; a learnt pick is about 1 cm off.
+    env = make("plane_on_shelf", "T", SEED)
+    grasp = env.expert("pick")["pose"].copy()
+    grasp[:3, 3] -= up * grasp[:3, 2]  # the approach axis points down
+    assert env.execute("pick", grasp)["success"]
+    assert env.execute("place", env.expert("place")["pose"])["success"]

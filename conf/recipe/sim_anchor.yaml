@@ -1,7 +1,9 @@
 # Stages whose target lies off the cloud (over conf/recipe/sim_pick.yaml): the place
-# stages (the hand ~13 cm from every cloud point) and the faucet's push pose (the closed
-# fingers 1.3 cm beside the lever). phi and psi1 aim at an anchor, a cloud point near the target
-# (a point of the rack's top peg, the shelf, the lever's side) and the translation adds the
+# stages (the hand ~13 cm from every cloud point), the faucet's push pose (the closed
+# fingers 1.3 cm beside the lever) and the plane's pick (the TCP inside the fuselage, 2.3 cm
+# below its top; sim_pick's grasps sat 0.9 cm high, where the plane slid out of the hand).
+# phi and psi1 aim at an anchor, a cloud point near the target (a point of the rack's top
+# peg, the shelf, the lever's side, the fuselage's top) and the translation adds the
 # demos' gripper-frame offset (conf/model/sim.yaml, riemann/policy/model.py). A
 # softmax-weighted mean of surface points cannot reach a point in free space: on the
 # faucet the pick recipe's push pose sat 1.4 cm into the lever (0 of 20 grasps in physics),

@@ -19,13 +19,20 @@ from riemann.sim.tasks.base import PickAndPlace, frame, lowest_point, result
 from riemann.sim.tasks.instances import all_instances
 
 BACK_OFF = 0.04  # after release, up along the approach axis: the fingertips clear the body
+# The TCP's height on the fuselage, in body heights: the middle of the window in which the
+# expert's pick and place succeed (measured over the wing roots: 1.0-2.5 cm of a 4 cm body;
+# lower, the fingertips land on the wings; higher, the pads close on the upper chamfer and
+# the plane slides out in the carry). At 0.6 a grasp 3 mm too high already failed.
+GRASP_HEIGHT = 0.42
 
 
 class PlaneOnShelf(PickAndPlace):
     """Pick the plane by the middle of its body; put it on the shelf's two supports."""
 
     name = "plane_on_shelf"
-    version = 2  # 2: the grasp over the centre of mass (it pivoted 4.5 cm ahead of it)
+    # 2: the grasp over the centre of mass (it pivoted 4.5 cm ahead of it); 3: lower on
+    # the body, in the middle of its tolerance (GRASP_HEIGHT)
+    version = 3
 
     def __init__(self, scene, layout, gripper, user_mesh=None):
         super().__init__(scene, layout, gripper, user_mesh)
@@ -55,7 +62,7 @@ class PlaneOnShelf(PickAndPlace):
             np.array([-1.0, 0, 0]),
             np.array([0, 1.0, 0]),
             np.array([0, 0, -1.0]),
-            np.array([p.grasp_x(), 0.0, 0.6 * p.body_height]),
+            np.array([p.grasp_x(), 0.0, GRASP_HEIGHT * p.body_height]),
         )
 
     def goal_pose(self) -> np.ndarray:
