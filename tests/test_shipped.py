@@ -67,11 +67,20 @@ def run_public_api(task: str, setting: str, seed: int) -> bool:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("task", TASKS)
-def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task):
+def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task, tmp_path):
     table = json.loads((RESULTS / "eval" / task / "evaluation.json").read_text())["settings"]["T"]
-    wins = sum(run_public_api(task, "T", UNSEEN_SEED + k) for k in range(20))
-    lo, hi = wilson_interval(wins, 20)
-    print(f"{task} T through the public API, seeds {UNSEEN_SEED}+: {wins}/20 [{lo:.2f}, {hi:.2f}]")
-    # The two 20-episode rates are draws of one policy's success rate: their 95 % intervals
-    # overlap unless something differs between the API and the evaluation.
+    seeds = range(UNSEEN_SEED, UNSEEN_SEED + 20)
+    api = [run_public_api(task, "T", k) for k in seeds]
+    checkpoints = {s: shipped(task, s) for s in STAGES[task]}
+    evaluate_in_physics(task, checkpoints, ["T"], len(seeds), seed=seeds[0], out=tmp_path)
+    logged = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    evaluation = [e["success"] for e in sorted(logged, key=lambda e: e["seed"])]
+    # The API and the evaluation are one policy in one deterministic simulator: the same
+    # outcome in every episode, not only similar rates.
+    assert api == evaluation, [k for k, a, e in zip(seeds, api, evaluation) if a != e]
+    wins = sum(api)
+    lo, hi = wilson_interval(wins, len(seeds))
+    print(f"{task} T through the public API, seeds {seeds[0]}+: {wins}/20 [{lo:.2f}, {hi:.2f}]")
+    # The table's rate and this one are draws of one policy's success rate on two seed
+    # sets: their 95 % intervals overlap unless the shipped files are not the table's.
     assert lo <= table["wilson95"][1] and table["wilson95"][0] <= hi, (wins, table)
