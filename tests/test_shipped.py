@@ -77,7 +77,7 @@ def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task, t
     evaluation = [e["success"] for e in sorted(logged, key=lambda e: e["seed"])]
     # The API and the evaluation are one policy in one deterministic simulator: the same
     # outcome in every episode, not only similar rates.
-    assert api == evaluation, [k for k, a, e in zip(seeds, api, evaluation) if a != e]
+    assert api == evaluation, [k for k, a, e in zip(seeds, api, evaluation, strict=True) if a != e]
     wins = sum(api)
     lo, hi = wilson_interval(wins, len(seeds))
     print(f"{task} T through the public API, seeds {seeds[0]}+: {wins}/20 [{lo:.2f}, {hi:.2f}]")
