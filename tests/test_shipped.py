@@ -80,7 +80,8 @@ def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task, t
     assert api == evaluation, [k for k, a, e in zip(seeds, api, evaluation, strict=True) if a != e]
     wins = sum(api)
     lo, hi = wilson_interval(wins, len(seeds))
-    print(f"{task} T through the public API, seeds {seeds[0]}+: {wins}/20 [{lo:.2f}, {hi:.2f}]")
+    n = len(seeds)
+    print(f"{task} T through the public API, seeds {seeds[0]}+: {wins}/{n} [{lo:.2f}, {hi:.2f}]")
     # The table's rate and this one are draws of one policy's success rate on two seed
     # sets: their 95 % intervals overlap unless the shipped files are not the table's.
     assert lo <= table["wilson95"][1] and table["wilson95"][0] <= hi, (wins, table)
