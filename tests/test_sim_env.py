@@ -184,3 +184,16 @@ def test_a_plane_grasp_5_mm_off_in_height_still_holds_through_the_place(up):
     grasp[:3, 3] -= up * grasp[:3, 2]  # the approach axis points down
     assert env.execute("pick", grasp)["success"]
     assert env.execute("place", env.expert("place")["pose"])["success"]
+
+
+@pytest.mark.parametrize("seed", [100_000, 100_001, 100_003])
+def test_a_plane_place_8_mm_low_still_slides_in_over_the_front_rail(seed):
+    # With the goal 5 mm above the rails (task version 3) a place 5 mm low failed in 7 of
+    # 10 episodes: a trained pick holds the fuselage 2-7 mm higher than the expert's, so the
+    # plane hung that much lower than in every place demonstration.
+    env = make("plane_on_shelf", "T", seed)
+    assert env.execute("pick", env.expert("pick")["pose"])["success"]
+    place = env.expert("place")["pose"].copy()
+    place[:3, 3] -= 0.008 * env.task.shelf_pose[:3, 2]
+    outcome = env.execute("place", place)
+    assert outcome["success"], outcome["reason"]

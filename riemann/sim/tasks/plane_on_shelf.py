@@ -24,6 +24,14 @@ BACK_OFF = 0.04  # after release, up along the approach axis: the fingertips cle
 # lower, the fingertips land on the wings; higher, the pads close on the upper chamfer and
 # the plane slides out in the carry). At 0.6 a grasp 3 mm too high already failed.
 GRASP_HEIGHT = 0.42
+# The goal's height above the support rails. The place slides the plane in through the
+# open front, over the front rail, so the plane must come in at least this high. At 5 mm
+# (version 3) an expert place 5 mm low failed 7 of 10 times, and a trained pick that holds
+# the fuselage 2-7 mm higher than the expert's (a good grasp: 49 of 50 picks lift) left the
+# plane that much lower in the hand than any place demonstration had it. At 15 mm the
+# expert's place succeeds 10 of 10 from 12 mm low to 10 mm high (T seeds 100000+), and the
+# release drop does not tilt it off.
+GOAL_CLEARANCE = 0.015
 
 
 class PlaneOnShelf(PickAndPlace):
@@ -31,8 +39,9 @@ class PlaneOnShelf(PickAndPlace):
 
     name = "plane_on_shelf"
     # 2: the grasp over the centre of mass (it pivoted 4.5 cm ahead of it); 3: lower on
-    # the body, in the middle of its tolerance (GRASP_HEIGHT)
-    version = 3
+    # the body, in the middle of its tolerance (GRASP_HEIGHT); 4: the goal 15 mm above the
+    # rails, not 5 (GOAL_CLEARANCE)
+    version = 4
 
     def __init__(self, scene, layout, gripper, user_mesh=None):
         super().__init__(scene, layout, gripper, user_mesh)
@@ -66,9 +75,10 @@ class PlaneOnShelf(PickAndPlace):
         )
 
     def goal_pose(self) -> np.ndarray:
-        """``H``: the plane on the supports, centred, nose along the shelf's x, 5 mm up."""
+        """``H``: the plane over the supports, centred, nose along the shelf's x, released
+        ``GOAL_CLEARANCE`` above them."""
         H = np.eye(4)
-        H[:3, 3] = [0.0, 0.0, self.shelf_params.support_top() + 0.005]
+        H[:3, 3] = [0.0, 0.0, self.shelf_params.support_top() + GOAL_CLEARANCE]
         return H
 
     def place(self, pose: np.ndarray) -> dict:
