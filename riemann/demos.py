@@ -85,6 +85,7 @@ def generate(
                 target["pose"],
                 target["direction"],
                 env.meta(stage),
+                observation.target_mask,
             )
             write_demo(paths[stage], demo)
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
+from matplotlib.colors import rgb_to_hsv
 
 from riemann.data.augment import ColorAugmentation
 from riemann.data.datamodule import DemoDataset
@@ -36,6 +38,60 @@ def test_augmentation_draws_new_samples_of_the_same_surfaces():
     assert all(tuple(p) in stored for p in a.tolist() + b.tolist())
     shared = len({tuple(p) for p in a.tolist()} & {tuple(p) for p in b.tolist()})
     assert shared < 0.9 * len(a), "two draws gave (almost) the same points"
+
+
+def _masked_demo():
+    """The synthetic demo with its points below the median height marked as the target,
+    in one colour, so that voxels never mix target and scene points."""
+    demo = _demo()
+    demo.target_mask = demo.xyz[:, 2] < np.median(demo.xyz[:, 2])
+    demo.rgb = np.where(demo.target_mask[:, None], [0.15, 0.3, 0.85], demo.rgb).astype(np.float32)
+    return demo
+
+
+def test_target_hue_turns_the_target_alone_and_keeps_its_saturation_and_value():
+    demo = _masked_demo()
+    only_target = ColorAugmentation(
+        jitter_std=0, drop_fraction=0, hsv_probability=0, target_hue=0.5
+    )
+    config = PreprocessConfig(voxel_size=0.01, max_points=128)
+    dataset = DemoDataset([demo], config, augment=only_target)
+    plain = DemoDataset([demo], config, augment=None)
+    torch.manual_seed(1)
+    hues = []
+    for _ in range(4):
+        item = dataset[0]
+        # The sample's points are the stored ones; look their mask and colour up.
+        stored = {tuple(p): i for i, p in enumerate(plain.samples[0].xyz.tolist())}
+        idx = np.array([stored[tuple(p)] for p in item["xyz"].numpy().tolist()])
+        mask, before = plain.samples[0].target_mask[idx], plain.samples[0].rgb[idx]
+        after = item["rgb"].numpy()
+        assert mask.any() and (~mask).any()
+        np.testing.assert_allclose(after[~mask], before[~mask], atol=1e-6)
+        h0, h1 = rgb_to_hsv(before[mask]), rgb_to_hsv(np.clip(after[mask], 0, 1))
+        np.testing.assert_allclose(h1[:, 1:], h0[:, 1:], atol=1e-5)
+        hues.append(float(np.median(h1[:, 0])))
+    assert np.ptp(hues) > 0.05, "the target's hue did not change between samples"
+
+
+def test_target_hue_needs_masked_demos(tmp_path):
+    from riemann.data.datamodule import RiEMannDataModule
+    from riemann.data.demo import demo_dir, write_demo
+
+    folder = demo_dir(tmp_path, "toy", "pick", "T")
+    for seed in range(3):
+        demo = synthetic_demo(seed=seed, num_points=64)
+        demo.meta = {"seed": seed}
+        write_demo(folder / f"episode_{seed:06d}.npz", demo)
+    dm = RiEMannDataModule(
+        root=str(tmp_path),
+        task="toy",
+        stage="pick",
+        val_fraction=0.34,
+        color_augmentation=ColorAugmentation(target_hue=0.5),
+    )
+    with pytest.raises(ValueError, match="episode_000000.npz: no target_mask"):
+        dm.setup()
 
 
 def test_the_data_layer_and_the_simulator_import_without_the_network_package():

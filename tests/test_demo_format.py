@@ -42,7 +42,14 @@ def test_round_trip(tmp_path):
 
 def test_round_trip_without_direction(tmp_path):
     back = read_demo(write_demo(tmp_path / "b.npz", make_demo()))
-    assert back.direction is None
+    assert back.direction is None and back.target_mask is None
+
+
+def test_round_trip_of_the_target_mask(tmp_path):
+    demo = make_demo()
+    demo.target_mask = np.arange(50) % 3 == 0
+    back = read_demo(write_demo(tmp_path / "m.npz", demo))
+    np.testing.assert_array_equal(back.target_mask, demo.target_mask)
 
 
 def rewrite(tmp_path, **changes):
@@ -77,6 +84,8 @@ def rewrite(tmp_path, **changes):
         ({"pose": np.eye(3)}, "pose"),
         ({"meta": np.array(3)}, "meta"),
         ({"direction": np.array([1.0, 1.0, 0.0])}, "direction"),
+        ({"target_mask": np.ones(49, bool)}, "target_mask"),
+        ({"target_mask": np.ones(50, np.float32)}, "target_mask"),
     ],
 )
 def test_bad_files_name_file_and_field(tmp_path, changes, field):

@@ -30,6 +30,10 @@ def test_cli_writes_readable_demos_for_every_stage(tmp_path, capsys):
     assert pick.meta["stage"] == "pick" and place.meta["stage"] == "place"
     assert "receiver_pose" in place.meta and "instance_params" in place.meta
     assert not np.array_equal(pick.xyz, place.xyz)  # the place scene shows the mug in hand
+    # The renderer's segmentation of the mug: about a seventh of the scene's points.
+    assert 500 < pick.target_mask.sum() < 2500 and 500 < place.target_mask.sum() < 2500
+    mug = pick.xyz[pick.target_mask]
+    assert np.ptp(mug, axis=0).max() < 0.25  # one object, not points strewn over the table
     assert "wrote 2 demonstration files" in capsys.readouterr().out
 
 

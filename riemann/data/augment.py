@@ -11,6 +11,13 @@ from matplotlib.colors import hsv_to_rgb, rgb_to_hsv
 from scipy.spatial.transform import Rotation
 
 
+def shift_hue(rgb: np.ndarray, shift: float) -> np.ndarray:
+    """``rgb`` (N, 3) in [0, 1] turned by ``shift`` (a fraction of the colour circle)."""
+    hsv = rgb_to_hsv(np.clip(rgb, 0, 1))
+    hsv[:, 0] = (hsv[:, 0] + shift) % 1.0
+    return hsv_to_rgb(hsv)
+
+
 @dataclass(frozen=True)
 class ColorAugmentation:
     """Jitter, drop-out and an HSV transform of per-point colours in [0, 1].
@@ -19,6 +26,10 @@ class ColorAugmentation:
     whose colour is set to zero; ``hue``: largest hue shift (fraction of the colour
     circle); ``saturation`` and ``brightness``: largest scale factors (a factor f is drawn
     log-uniformly in [1/f, f]); ``hsv_probability``: how often the HSV transform applies.
+    ``target_hue``: largest hue shift of the target object's points alone, drawn for every
+    sample (0: off; needs demos with a ``target_mask``). The scene-wide shift keeps the
+    object's colour against the table's, so a network can find the object by its colour
+    alone and miss a new instance of another colour; this one makes the colour say nothing.
     """
 
     jitter_std: float = 0.005
@@ -27,21 +38,30 @@ class ColorAugmentation:
     saturation: float = 1.5
     brightness: float = 2.0
     hsv_probability: float = 0.5
+    target_hue: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("drop_fraction", "hsv_probability"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"color augmentation {name} must be in [0, 1]")
-        if self.jitter_std < 0 or not 0 <= self.hue <= 0.5:
-            raise ValueError("color augmentation needs jitter_std >= 0 and hue in [0, 0.5]")
+        if self.jitter_std < 0 or not 0 <= self.hue <= 0.5 or not 0 <= self.target_hue <= 0.5:
+            raise ValueError(
+                "color augmentation needs jitter_std >= 0 and hue and target_hue in [0, 0.5]"
+            )
         if self.saturation < 1 or self.brightness < 1:
             raise ValueError("color augmentation saturation and brightness factors must be >= 1")
 
-    def __call__(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def __call__(
+        self, rgb: np.ndarray, rng: np.random.Generator, target_mask: np.ndarray | None = None
+    ) -> np.ndarray:
         out = np.asarray(rgb, dtype=np.float64)
+        if self.target_hue > 0:
+            if target_mask is None:
+                raise ValueError("target_hue needs the target object's points (target_mask)")
+            out = out.copy()
+            out[target_mask] = shift_hue(out[target_mask], rng.uniform(-1, 1) * self.target_hue)
         if rng.random() < self.hsv_probability:
-            hsv = rgb_to_hsv(np.clip(out, 0, 1))
-            hsv[:, 0] = (hsv[:, 0] + rng.uniform(-self.hue, self.hue)) % 1.0
+            hsv = rgb_to_hsv(shift_hue(out, rng.uniform(-self.hue, self.hue)))
             hsv[:, 1] *= np.exp(rng.uniform(-np.log(self.saturation), np.log(self.saturation)))
             hsv[:, 2] *= np.exp(rng.uniform(-np.log(self.brightness), np.log(self.brightness)))
             out = hsv_to_rgb(np.clip(hsv, 0, 1))

@@ -15,7 +15,7 @@ from torch.utils.data import DataLoader, Dataset
 from riemann.data.augment import ColorAugmentation, PoseAugmentation
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
-from riemann.data.sampling import farthest_point_sample
+from riemann.data.sampling import farthest_point_indices
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
 
 
@@ -25,6 +25,17 @@ class Sample:
     rgb: np.ndarray
     pose: np.ndarray
     direction: np.ndarray | None
+    target_mask: np.ndarray | None = None
+
+
+def _preprocessed(demo: Demo, config: PreprocessConfig) -> Sample:
+    """``demo`` cropped and voxelised by ``config``; its target mask rides along as a fourth
+    channel (a voxel is the target's when most of its points are)."""
+    if demo.target_mask is None:
+        return Sample(*preprocess_cloud(demo.xyz, demo.rgb, config), demo.pose, demo.direction)
+    features = np.c_[demo.rgb, demo.target_mask.astype(demo.rgb.dtype)]
+    xyz, features = preprocess_cloud(demo.xyz, features, config)
+    return Sample(xyz, features[:, :3], demo.pose, demo.direction, features[:, 3] > 0.5)
 
 
 class DemoDataset(Dataset):
@@ -47,9 +58,7 @@ class DemoDataset(Dataset):
         pose: PoseAugmentation | None = None,
     ):
         once = replace(preprocess, max_points=None)
-        self.samples = [
-            Sample(*preprocess_cloud(d.xyz, d.rgb, once), d.pose, d.direction) for d in demos
-        ]
+        self.samples = [_preprocessed(d, once) for d in demos]
         self.max_points = preprocess.max_points
         self.augment, self.pose_augmentation = augment, pose
 
@@ -60,13 +69,14 @@ class DemoDataset(Dataset):
         s = self.samples[i]
         # Drawn from torch's generator, which Lightning seeds (per worker, too).
         rng = None if self.augment is None else np.random.default_rng(int(torch.randint(2**31, ())))
-        xyz, rgb = s.xyz, s.rgb
+        xyz, rgb, mask = s.xyz, s.rgb, s.target_mask
         if self.max_points is not None:
             start = 0 if rng is None else int(rng.integers(len(xyz)))
-            xyz, rgb = farthest_point_sample(xyz, rgb, self.max_points, start)
+            keep = farthest_point_indices(xyz, self.max_points, start)
+            xyz, rgb, mask = xyz[keep], rgb[keep], None if mask is None else mask[keep]
         pose, direction = s.pose, s.direction
         if rng is not None:
-            rgb = self.augment(rgb, rng)
+            rgb = self.augment(rgb, rng, mask)
             if self.pose_augmentation is not None:
                 g = self.pose_augmentation.draw(xyz, rng)
                 xyz, pose = xyz @ g[:3, :3].T + g[:3, 3], g @ pose
@@ -176,6 +186,13 @@ class RiEMannDataModule(L.LightningDataModule):
             val_files = val_files[: h.val_episodes]
         aug = (self.color_augmentation or ColorAugmentation()) if h.augment else None
         train_demos = [read_demo(f) for f in train_files]
+        if aug is not None and aug.target_hue > 0:
+            for f, d in zip(train_files, train_demos, strict=True):
+                if d.target_mask is None:
+                    raise ValueError(
+                        f"{f}: no target_mask, which data.color_augmentation.target_hue "
+                        "needs (riemann.demos writes it: make the demos again)"
+                    )
         self.train_files = train_files
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
         pose = self.pose_augmentation if h.augment else None

@@ -7,6 +7,8 @@ A file holds
 * ``pose``: (4, 4) float64, the target end-effector pose (see :mod:`riemann.geometry`
   for the gripper-axis convention),
 * ``direction``: (3,) float64 unit vector, only for articulated tasks,
+* ``target_mask``: (N,) bool, optional, the points on the target object (the simulator's
+  segmentation; ``riemann.demos`` writes it, for the target-colour augmentation),
 * ``meta``: a 0-d string array holding JSON (task, stage, setting, seed, objects, ...).
 
 Files live under ``<root>/<task>/<stage>/<setting>/`` and are written atomically.
@@ -43,6 +45,7 @@ class Demo:
     pose: np.ndarray
     direction: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    target_mask: np.ndarray | None = None
 
 
 def validate_demo(demo: Demo, source: str = "demo", min_points: int = 1) -> Demo:
@@ -82,7 +85,17 @@ def validate_demo(demo: Demo, source: str = "demo", min_points: int = 1) -> Demo
             raise fail("direction", f"must be a unit vector, got norm {norm:.4f}")
     if not isinstance(demo.meta, dict):
         raise fail("meta", f"must be a dict, got {type(demo.meta).__name__}")
-    return Demo(xyz.astype(np.float32), rgb.astype(np.float32), pose, direction, dict(demo.meta))
+    mask = None
+    if demo.target_mask is not None:
+        mask = np.asarray(demo.target_mask)
+        if mask.dtype != bool or mask.shape != (len(xyz),):
+            raise fail(
+                "target_mask",
+                f"must be a bool array of shape ({len(xyz)},), got {mask.dtype} {mask.shape}",
+            )
+    return Demo(
+        xyz.astype(np.float32), rgb.astype(np.float32), pose, direction, dict(demo.meta), mask
+    )
 
 
 def write_demo(path: str | os.PathLike, demo: Demo) -> Path:
@@ -97,6 +110,8 @@ def write_demo(path: str | os.PathLike, demo: Demo) -> Path:
     }
     if demo.direction is not None:
         arrays["direction"] = demo.direction
+    if demo.target_mask is not None:
+        arrays["target_mask"] = demo.target_mask
     with atomic_write(path, binary=True) as f:
         np.savez_compressed(f, **arrays)
     return path
@@ -123,7 +138,9 @@ def read_demo(path: str | os.PathLike, min_points: int = 1) -> Demo:
         meta = json.loads(str(meta_raw))
     except json.JSONDecodeError as e:
         raise DemoFormatError(f"{path}: meta is not valid JSON ({e})") from e
-    demo = Demo(data["xyz"], data["rgb"], data["pose"], data.get("direction"), meta)
+    demo = Demo(
+        data["xyz"], data["rgb"], data["pose"], data.get("direction"), meta, data.get("target_mask")
+    )
     return validate_demo(demo, source=str(path), min_points=min_points)
 
 

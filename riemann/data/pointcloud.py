@@ -59,14 +59,15 @@ def voxel_first_indices(xyz: np.ndarray, voxel_size: float) -> np.ndarray:
 def voxel_downsample(
     xyz: np.ndarray, rgb: np.ndarray, voxel_size: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Average the points (and colours) falling in each cubic voxel; deterministic order."""
+    """Average the points (and colours, or any (N, C) features) falling in each cubic
+    voxel; deterministic order."""
     if voxel_size <= 0:
         raise ValueError(f"voxel_size must be positive, got {voxel_size}")
     if len(xyz) == 0:
         return xyz, rgb
     _, inverse, counts = voxel_cells(xyz, voxel_size)
     out_xyz = np.zeros((len(counts), 3), dtype=np.float64)
-    out_rgb = np.zeros((len(counts), 3), dtype=np.float64)
+    out_rgb = np.zeros((len(counts), rgb.shape[1]), dtype=np.float64)
     np.add.at(out_xyz, inverse, xyz)
     np.add.at(out_rgb, inverse, rgb)
     out_xyz /= counts[:, None]

@@ -29,6 +29,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from riemann.geometry import geodesic_distance, rotation_angle
+from riemann.sim.cameras import Cloud
 from riemann.sim.env import Env
 from riemann.sim.tasks import Direction
 
@@ -38,25 +39,30 @@ class Observation:
 
     def __init__(self, env: Env) -> None:
         self._env = env
-        self._cloud: tuple[np.ndarray, np.ndarray] | None = None
+        self._cloud: Cloud | None = None
         self.seconds: float | None = None  # render + fuse + sample time, once rendered
 
-    def _get(self) -> tuple[np.ndarray, np.ndarray]:
+    def _get(self) -> Cloud:
         if self._cloud is None:
             t0 = time.perf_counter()
-            self._cloud = self._env.observe()
+            self._cloud = self._env.observe_labelled()
             self.seconds = time.perf_counter() - t0
         return self._cloud
 
     @property
     def xyz(self) -> np.ndarray:
         """(N, 3) float32, world frame."""
-        return self._get()[0]
+        return self._get().xyz
 
     @property
     def rgb(self) -> np.ndarray:
         """(N, 3) float32 in [0, 1]."""
-        return self._get()[1]
+        return self._get().rgb
+
+    @property
+    def target_mask(self) -> np.ndarray:
+        """(N,) bool: the points on the target object (the renderer's segmentation)."""
+        return np.isin(self._get().ids, list(self._env.target_ids()))
 
 
 @dataclass
