@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from riemann.files import write_json, write_text
 from riemann.sim.env import make
-from riemann.sim.runner import PERTURBATIONS, Expert, PerturbedExpert, run_episode
+from riemann.sim.runner import PERTURBATIONS, Expert, Observation, PerturbedExpert, run_episode
 from riemann.sim.settings import SETTINGS, TASKS, TEST_SEED_START
 
 
@@ -184,19 +184,17 @@ def main(argv: list[str] | None = None) -> None:
                 t0 = time.perf_counter()
                 env = make(task, setting, seed)
                 make_t.append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                cloud = env.observe_labelled()
-                dt = time.perf_counter() - t0
+                observation = Observation(env)
+                on_target = observation.target_mask
                 if first is None:
-                    first = dt
+                    first = observation.seconds
                 else:
-                    obs_t.append(dt)
-                on_target = np.isin(cloud.ids, list(env.target_ids()))
+                    obs_t.append(observation.seconds)
                 n_target = int(on_target.sum())
                 if seed == seeds[0]:
                     save_cloud_figure(
-                        cloud.xyz,
-                        cloud.rgb,
+                        observation.xyz,
+                        observation.rgb,
                         on_target,
                         f"{task} / {setting} (seed {seed})",
                         args.figures / f"sim_{task}_{setting}.png",
