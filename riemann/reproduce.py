@@ -13,9 +13,10 @@ the preset's ``baselines`` section, on the same demos and test seeds; its checkp
 evaluations and figures go under ``results/baselines/pointnet2/``, and its rows join the
 same tables (beside the paper's PerAct row).
 
-Resumable: a stage whose checkpoint is shipped is not trained again (``--retrain`` forces
-it), an interrupted training resumes from its ``last.ckpt``, and the evaluation skips the
-episodes it has finished.
+Resumable: a stage whose checkpoint is shipped is not trained again, an interrupted
+training resumes from its ``last.ckpt``, and the evaluation skips the episodes it has
+finished. ``--retrain`` trains every stage afresh, ``--retrain place`` that stage alone
+(its old run is removed first: a finished run left there would be "resumed" as it is).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import json
 import shutil
 import sys
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -162,20 +164,38 @@ def train_stage(
     return record
 
 
+def retrain_stages(preset: TaskPreset, names: Iterable[str] | None) -> set[str]:
+    """The stages ``--retrain`` names (None: no flag; empty: every stage), checked against
+    the task's, so that a typo fails before any training."""
+    if names is None:
+        return set()
+    names = set(names) or set(preset.recipes)
+    unknown = names - set(preset.recipes)
+    if unknown:
+        raise ValueError(
+            f"--retrain: {preset.task} has no stage {', '.join(sorted(unknown))}; "
+            f"expected one of {', '.join(preset.recipes)}"
+        )
+    return names
+
+
 def reproduce_task(
     preset: TaskPreset,
     data: Path,
     work: Path,
     results: Path,
-    retrain: bool = False,
+    retrain: Iterable[str] | None = None,
     episodes: int | None = None,
     fit_args: tuple[str, ...] = (),
 ) -> dict:
-    """Demos, training of every stage, evaluation in physics: one task's rows."""
+    """Demos, training of every stage, evaluation in physics: one task's rows. The stages
+    ``retrain`` names (:func:`retrain_stages`) are trained afresh even if shipped."""
     from riemann.rollout import evaluate_in_physics
 
+    retrain = retrain_stages(preset, retrain)
     training = {
-        s: train_stage(preset, s, data, work, results, retrain, fit_args) for s in preset.recipes
+        s: train_stage(preset, s, data, work, results, s in retrain, fit_args)
+        for s in preset.recipes
     }
     report = evaluate_in_physics(
         preset.task,
@@ -378,7 +398,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--episodes", type=int, help="test episodes per setting (preset: 20)")
-    ap.add_argument("--retrain", action="store_true", help="train even if a checkpoint is shipped")
+    ap.add_argument(
+        "--retrain",
+        nargs="*",
+        metavar="STAGE",
+        help="train afresh even if shipped: the stages named, or every stage if none is",
+    )
     ap.add_argument(
         "--tables-only", action="store_true", help="rewrite results/tables/ from results/eval/"
     )
@@ -391,9 +416,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     tasks = TASKS if args.task == "all" else (args.task,)
-    for task in () if args.tables_only else tasks:
+    presets = [] if args.tables_only else [TaskPreset.load(t, args.policy) for t in tasks]
+    for preset in presets:  # every task's stages checked before any work
+        try:
+            retrain_stages(preset, args.retrain)
+        except ValueError as e:
+            ap.error(str(e))
+    for preset in presets:
         t0 = time.perf_counter()
-        preset = TaskPreset.load(task, args.policy)
         reproduce_task(
             preset,
             args.data,
@@ -403,7 +433,7 @@ def main(argv: list[str] | None = None) -> int:
             args.episodes,
             tuple(args.fit_arg),
         )
-        print(f"{task}: {(time.perf_counter() - t0) / 60:.1f} min in this run")
+        print(f"{preset.task}: {(time.perf_counter() - t0) / 60:.1f} min in this run")
     for path in write_tables(args.results):
         print(path.read_text())
     return 0

@@ -8,16 +8,18 @@ from pathlib import Path
 import pytest
 import torch
 
-from riemann import paper
+from riemann import paper, reproduce
 from riemann.files import write_json
 from riemann.reproduce import (
     TaskPreset,
     policy_results,
+    retrain_stages,
     ship,
     shipped_checkpoint,
     write_tables,
 )
 from riemann.rollout import aggregate, report_rows
+from riemann.runs import FitRun
 from riemann.sim import STAGES, TASKS
 
 
@@ -157,3 +159,44 @@ def test_the_evaluation_rows_show_a_dash_for_a_stage_no_episode_reached():
     cell = dict(zip(header, row, strict=True))
     assert (cell["pick D_geo mean"], cell["pick D_geo median"]) == ("0.300", "0.300")
     assert (cell["place D_geo mean"], cell["place D_geo median"]) == ("-", "-")
+
+
+def test_retrain_names_stages_and_refuses_one_the_task_lacks():
+    preset = TaskPreset.load("plane_on_shelf")
+    assert retrain_stages(preset, None) == set()  # no --retrain
+    assert retrain_stages(preset, []) == {"pick", "place"}  # --retrain alone: every stage
+    assert retrain_stages(preset, ["place"]) == {"place"}
+    with pytest.raises(ValueError, match="plane_on_shelf has no stage turn; expected one of pick"):
+        retrain_stages(preset, ["turn"])
+
+
+def test_retrain_of_a_stage_unknown_to_one_task_stops_before_any_work(monkeypatch, capsys):
+    monkeypatch.setattr(reproduce, "reproduce_task", lambda *a, **k: pytest.fail("trained"))
+    with pytest.raises(SystemExit):
+        reproduce.main(["--task", "all", "--retrain", "place"])
+    assert "turn_faucet has no stage place" in capsys.readouterr().err
+
+
+def test_retraining_a_shipped_stage_starts_afresh_and_the_others_stay_shipped(
+    tmp_path, monkeypatch
+):
+    """A finished old run under the work folder would be resumed as it is, not retrained."""
+    fits = []
+
+    def fake_fit(args, root):
+        assert not (root / "checkpoints" / "last.ckpt").exists(), "the old run was kept"
+        (root / "checkpoints").mkdir(parents=True)
+        torch.save({"state_dict": {"w": torch.zeros(1)}}, root / "checkpoints" / "best.ckpt")
+        fits.append(root.name)
+        return FitRun(root, root / "checkpoints" / "best.ckpt", 1.0, 0.5, False, True)
+
+    monkeypatch.setattr(reproduce, "fit_in_subprocess", fake_fit)
+    preset, work, results = TaskPreset.load("plane_on_shelf"), tmp_path / "work", tmp_path
+    for stage in ("pick", "place"):
+        reproduce.train_stage(preset, stage, tmp_path / "data", work, results)
+        (work / preset.task / stage / "checkpoints" / "last.ckpt").write_bytes(b"old run")
+    assert fits == ["pick", "place"]
+    for stage in ("pick", "place"):
+        reproduce.train_stage(preset, stage, tmp_path / "data", work, results, stage == "place")
+    assert fits == ["pick", "place", "place"]
+    assert (work / preset.task / "pick" / "checkpoints" / "last.ckpt").exists()
