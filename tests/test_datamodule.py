@@ -7,7 +7,7 @@ import pytest
 import torch
 from matplotlib.colors import rgb_to_hsv
 
-from riemann.data.augment import ColorAugmentation, RegionDropout
+from riemann.data.augment import ColorAugmentation
 from riemann.data.datamodule import DemoDataset
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.synthetic import synthetic_demo
@@ -40,25 +40,6 @@ def test_augmentation_draws_new_samples_of_the_same_surfaces():
     assert shared < 0.9 * len(a), "two draws gave (almost) the same points"
 
 
-def test_region_dropout_thins_balls_and_leaves_the_rest():
-    xyz = np.random.default_rng(0).uniform(-0.3, 0.3, (20_000, 3))
-    dropout = RegionDropout(probability=1.0, regions=1, min_radius=0.1, max_radius=0.1)
-    rng = np.random.default_rng(1)
-    thinned = []
-    for _ in range(20):
-        keep = dropout.keep(xyz, rng)
-        lost = xyz[~keep]
-        centre = lost.mean(0)  # one ball: every removed point is within 2 r of the others
-        assert np.linalg.norm(lost - lost[0], axis=1).max() <= 0.2
-        inside = np.linalg.norm(xyz - centre, axis=1) < 0.05
-        thinned.append(1 - keep[inside].mean())
-    # The fraction removed is drawn in [0, max_fraction]: some balls lose most, some little.
-    assert max(thinned) > 0.5 and min(thinned) < 0.3 and max(thinned) <= 0.8 + 0.05
-    assert RegionDropout(probability=0.0).keep(xyz, rng).all()
-    with pytest.raises(ValueError, match="min_radius"):
-        RegionDropout(min_radius=0.2, max_radius=0.1)
-
-
 def _masked_demo():
     """The synthetic demo with its points below the median height marked as the target,
     in one colour, so that voxels never mix target and scene points."""
@@ -68,28 +49,22 @@ def _masked_demo():
     return demo
 
 
-ONLY_TARGET_HUE = ColorAugmentation(
-    jitter_std=0, drop_fraction=0, hsv_probability=0, target_hue=0.5
-)
-
-
-def _stored(plain, item):
-    """The sample's points are the stored ones: their mask and colour before augmenting."""
-    stored = {tuple(p): i for i, p in enumerate(plain.samples[0].xyz.tolist())}
-    idx = np.array([stored[tuple(p)] for p in item["xyz"].numpy().tolist()])
-    return plain.samples[0].target_mask[idx], plain.samples[0].rgb[idx]
-
-
 def test_target_hue_turns_the_target_alone_and_keeps_its_saturation_and_value():
     demo = _masked_demo()
+    only_target = ColorAugmentation(
+        jitter_std=0, drop_fraction=0, hsv_probability=0, target_hue=0.5
+    )
     config = PreprocessConfig(voxel_size=0.01, max_points=128)
-    dataset = DemoDataset([demo], config, augment=ONLY_TARGET_HUE)
+    dataset = DemoDataset([demo], config, augment=only_target)
     plain = DemoDataset([demo], config, augment=None)
     torch.manual_seed(1)
     hues = []
     for _ in range(4):
         item = dataset[0]
-        mask, before = _stored(plain, item)
+        # The sample's points are the stored ones; look their mask and colour up.
+        stored = {tuple(p): i for i, p in enumerate(plain.samples[0].xyz.tolist())}
+        idx = np.array([stored[tuple(p)] for p in item["xyz"].numpy().tolist()])
+        mask, before = plain.samples[0].target_mask[idx], plain.samples[0].rgb[idx]
         after = item["rgb"].numpy()
         assert mask.any() and (~mask).any()
         np.testing.assert_allclose(after[~mask], before[~mask], atol=1e-6)
@@ -97,21 +72,6 @@ def test_target_hue_turns_the_target_alone_and_keeps_its_saturation_and_value():
         np.testing.assert_allclose(h1[:, 1:], h0[:, 1:], atol=1e-5)
         hues.append(float(np.median(h1[:, 0])))
     assert np.ptp(hues) > 0.05, "the target's hue did not change between samples"
-
-
-def test_region_dropout_runs_before_the_point_budget_and_keeps_the_mask_on_its_points():
-    demo = _masked_demo()
-    config = PreprocessConfig(max_points=128)
-    always = RegionDropout(1.0, regions=2, min_radius=0.1, max_radius=0.1, max_fraction=0.5)
-    dataset = DemoDataset([demo], config, ONLY_TARGET_HUE, dropout=always)
-    plain = DemoDataset([demo], config, augment=None)
-    torch.manual_seed(0)
-    for _ in range(3):
-        item = dataset[0]
-        assert item["xyz"].shape == (128, 3)  # the budget is filled from the points that stay
-        mask, before = _stored(plain, item)
-        changed = np.abs(item["rgb"].numpy() - before).max(1) > 1e-4
-        np.testing.assert_array_equal(changed, mask)  # the hue moved the target's points only
 
 
 def test_target_hue_needs_masked_demos(tmp_path):

@@ -1,7 +1,6 @@
-"""Augmentations: the colour augmentations of paper appendix A.4, random rigid motions
+"""Augmentations: the colour augmentations of paper appendix A.4, and random rigid motions
 of a whole demonstration for the non-equivariant baseline (RiEMann needs none: it is
-equivariant, so pose augmentation would teach it nothing), and thinned regions of the
-cloud for what equivariance does not cover: a receiver seen from a new side."""
+equivariant, so pose augmentation would teach it nothing)."""
 
 from __future__ import annotations
 
@@ -102,39 +101,3 @@ class PoseAugmentation:
         g[:3, :3] = R
         g[:3, 3] = centre - R @ centre + rng.uniform(-self.max_shift, self.max_shift, 3)
         return g
-
-
-@dataclass(frozen=True)
-class RegionDropout:
-    """Thin the cloud in a few random balls, as a view that sees less of a surface does.
-
-    With ``probability``, ``regions`` balls are centred on random points, each of a radius
-    drawn in [``min_radius``, ``max_radius``] metres, and a fraction drawn in
-    [0, ``max_fraction``] of the points inside is removed. Why: a receiver in a new pose
-    (NP) shows the cameras other sides; the plane's place, trained on shelves whose open
-    front faced the same cameras, turned its rotation by 110-180 degrees in 8 of 8 T scenes
-    when 60 % of the shelf's inner points were removed at random (and in 6 of 24 NP scenes).
-    """
-
-    probability: float = 0.5
-    regions: int = 2
-    min_radius: float = 0.04
-    max_radius: float = 0.12
-    max_fraction: float = 0.8
-
-    def __post_init__(self) -> None:
-        if not 0 <= self.probability <= 1 or not 0 <= self.max_fraction <= 1:
-            raise ValueError("region dropout probability and max_fraction must be in [0, 1]")
-        if self.regions < 1 or not 0 < self.min_radius <= self.max_radius:
-            raise ValueError("region dropout needs regions >= 1 and 0 < min_radius <= max_radius")
-
-    def keep(self, xyz: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """A (N,) bool mask of the points of ``xyz`` (N, 3) that stay."""
-        keep = np.ones(len(xyz), dtype=bool)
-        if rng.random() >= self.probability:
-            return keep
-        for centre in xyz[rng.integers(len(xyz), size=self.regions)]:
-            radius = rng.uniform(self.min_radius, self.max_radius)
-            inside = np.linalg.norm(xyz - centre, axis=1) < radius
-            keep &= ~(inside & (rng.random(len(xyz)) < rng.uniform(0, self.max_fraction)))
-        return keep

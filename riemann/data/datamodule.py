@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from riemann.data.augment import ColorAugmentation, PoseAugmentation, RegionDropout
+from riemann.data.augment import ColorAugmentation, PoseAugmentation
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.sampling import farthest_point_indices
@@ -47,8 +47,7 @@ class DemoDataset(Dataset):
     equivariant network cannot overfit the pose of 10 demos, but it can overfit their
     sampling: this is the augmentation that matters for geometry, colour the other. A
     ``pose`` augmentation (the non-equivariant baseline) also moves each sample by a random
-    rigid motion: cloud, target pose and direction together. A ``dropout`` thins random
-    regions before the point budget (:class:`~riemann.data.augment.RegionDropout`).
+    rigid motion: cloud, target pose and direction together.
     """
 
     def __init__(
@@ -57,12 +56,11 @@ class DemoDataset(Dataset):
         preprocess: PreprocessConfig,
         augment: ColorAugmentation | None,
         pose: PoseAugmentation | None = None,
-        dropout: RegionDropout | None = None,
     ):
         once = replace(preprocess, max_points=None)
         self.samples = [_preprocessed(d, once) for d in demos]
         self.max_points = preprocess.max_points
-        self.augment, self.pose_augmentation, self.dropout = augment, pose, dropout
+        self.augment, self.pose_augmentation = augment, pose
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -72,9 +70,6 @@ class DemoDataset(Dataset):
         # Drawn from torch's generator, which Lightning seeds (per worker, too).
         rng = None if self.augment is None else np.random.default_rng(int(torch.randint(2**31, ())))
         xyz, rgb, mask = s.xyz, s.rgb, s.target_mask
-        if rng is not None and self.dropout is not None:
-            kept = self.dropout.keep(xyz, rng)
-            xyz, rgb, mask = xyz[kept], rgb[kept], None if mask is None else mask[kept]
         if self.max_points is not None:
             start = 0 if rng is None else int(rng.integers(len(xyz)))
             keep = farthest_point_indices(xyz, self.max_points, start)
@@ -119,8 +114,7 @@ class RiEMannDataModule(L.LightningDataModule):
     ``augment`` turns the colour augmentation on, ``color_augmentation`` sets it (None:
     :class:`~riemann.data.augment.ColorAugmentation`'s defaults); with ``augment``,
     ``pose_augmentation`` also moves every training sample by a random rigid motion (the
-    baseline's recipe; None, the default, leaves poses as demonstrated) and
-    ``region_dropout`` thins random regions of it (None, the default: off).
+    baseline's recipe; None, the default, leaves poses as demonstrated).
     """
 
     def __init__(
@@ -138,7 +132,6 @@ class RiEMannDataModule(L.LightningDataModule):
         augment: bool = True,
         color_augmentation: ColorAugmentation | None = None,
         pose_augmentation: PoseAugmentation | None = None,
-        region_dropout: RegionDropout | None = None,
         synthetic_episodes: int = 0,
         simulated_episodes: int = 0,
         preprocess: dict[str, Any] | None = None,
@@ -147,13 +140,9 @@ class RiEMannDataModule(L.LightningDataModule):
         if not 0 <= val_fraction < 1:
             raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
         self.color_augmentation, self.pose_augmentation = color_augmentation, pose_augmentation
-        self.region_dropout = region_dropout
-        self.save_hyperparameters(
-            ignore=["color_augmentation", "pose_augmentation", "region_dropout"]
-        )
+        self.save_hyperparameters(ignore=["color_augmentation", "pose_augmentation"])
         self.hparams["color_augmentation"] = asdict(color_augmentation or ColorAugmentation())
         self.hparams["pose_augmentation"] = pose_augmentation and asdict(pose_augmentation)
-        self.hparams["region_dropout"] = region_dropout and asdict(region_dropout)
         self.preprocess = PreprocessConfig(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in (preprocess or {}).items()}
         )
@@ -207,8 +196,7 @@ class RiEMannDataModule(L.LightningDataModule):
         self.train_files = train_files
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
         pose = self.pose_augmentation if h.augment else None
-        dropout = self.region_dropout if h.augment else None
-        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose, dropout)
+        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose)
         self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
 
     def train_dataloader(self) -> DataLoader:
