@@ -33,13 +33,14 @@ def test_policy_is_equivariant(preset, backbone, direction, generator):
     if preset == "paper" and not direction:
         pytest.skip("the paper preset is slow on a CPU: its direction variant covers more")
     path, n, overrides = PRESETS[preset]
-    # The direction variant also turns on the anchor and the cascaded ROIs.
+    # The direction variant also turns on the anchor, the cascaded ROIs and the peak reading.
     overrides = {
         **overrides,
         "backbone": backbone,
         "direction": direction,
         "anchor": direction,
         "orientation_roi": "translation" if direction else "saliency",
+        "saliency_peak": 0.05 if direction else None,
     }
     with float64_default():  # e3nn bakes its Clebsch-Gordan constants at construction
         policy = RiEMannPolicy.from_yaml(path, overrides).double().eval()

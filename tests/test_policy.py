@@ -7,9 +7,11 @@ import pytest
 import torch
 
 from riemann import PolicyConfig, RiEMannPolicy
+from riemann.data.batch import as_point_batch
 from riemann.geometry import apply, random_pose
 from riemann.module import RiEMannModule
 from riemann.policy import TeacherForcing
+from riemann.policy.segments import segment_argmax
 
 
 @pytest.fixture(scope="module")
@@ -139,6 +141,40 @@ def test_rois_are_centred_as_configured(orientation_roi):
     # Given centres (training with the true ROI) override both, whatever the configuration.
     assert rows(given.roi) == region(xyz[0, 0])
     assert rows(given.orientation_roi) == region(xyz[0, 1])
+
+
+def test_segment_argmax_takes_the_first_of_ties_per_cloud():
+    x = torch.tensor([0.5, 2.0, 2.0, -1.0, 3.0, 3.0, 1.0])
+    segment = torch.tensor([0, 0, 0, 1, 1, 1, 2])
+    assert segment_argmax(x, segment, 3).tolist() == [1, 4, 6]
+
+
+class FixedLogits(torch.nn.Module):
+    """A stand-in for phi that scores the points as told."""
+
+    def __init__(self, logits: torch.Tensor):
+        super().__init__()
+        self.logits = logits
+
+    def forward(self, xyz, features, batch):
+        return self.logits[:, None]
+
+
+def test_the_saliency_peak_reads_the_strongest_mode_at_inference_only():
+    # Two clusters 30 cm apart; phi puts 2/3 of its mass on the first, 1/3 on the second.
+    first = torch.tensor([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.02]])
+    xyz = torch.cat([first, first + torch.tensor([0.3, 0.0, 0.0])])
+    logits = torch.cat([torch.full((4,), float(np.log(2.0))), torch.zeros(4)])
+    policy = RiEMannPolicy.from_yaml("conf/model/cpu.yaml", {"saliency_peak": 0.05})
+    policy.saliency = FixedLogits(logits)
+    points = as_point_batch([xyz], [torch.rand(8, 3)])
+    whole_mean = 2 / 3 * first.mean(0) + 1 / 3 * (first.mean(0) + torch.tensor([0.3, 0.0, 0.0]))
+    policy.eval()
+    assert torch.allclose(policy.locate(points)[1][0], first.mean(0), atol=1e-6)
+    policy.train()  # the loss's squared error takes the whole cloud's mean
+    assert torch.allclose(policy.locate(points)[1][0], whole_mean, atol=1e-6)
+    with pytest.raises(ValueError, match="saliency_peak must be positive"):
+        PolicyConfig.from_dict({"saliency_peak": 0.0})
 
 
 def test_overrides_are_merged():

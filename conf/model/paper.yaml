@@ -10,4 +10,5 @@ r1: 0.2
 r2: 0.02
 direction: false
 min_roi_points: 16
+saliency_peak: 0.03  # B_ROI centred on the point with the highest value (conf/model/sim.yaml)
 preprocess: {crop_center: [0.0, 0.0, 0.0], crop_side: 2.0, voxel_size: 0.01, max_points: 8192}

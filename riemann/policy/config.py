@@ -38,7 +38,11 @@ class PolicyConfig:
     adds a constant offset fixed in the gripper frame (targets off the cloud, such as a
     place stage's hand). ``orientation_roi``: the centre of psi2's ROI at inference, phi's
     point (``saliency``, the paper) or psi1's translation (``translation``, ours; see
-    :mod:`riemann.policy.model`).
+    :mod:`riemann.policy.model`). ``saliency_peak``: at inference phi's point is the softmax
+    mean over the points within this many metres of its top-scoring point (the paper
+    centres B_ROI on "the point with the highest value"; the local mean keeps it off the
+    voxel grid); None: over the whole cloud (the authors' code), which a fifth of the mass
+    on distractors pulls 18-20 cm off the target.
     """
 
     saliency: BackboneConfig = field(default_factory=BackboneConfig)
@@ -51,11 +55,14 @@ class PolicyConfig:
     anchor: bool = False
     orientation_roi: Literal["saliency", "translation"] = "saliency"
     min_roi_points: int = 16
+    saliency_peak: float | None = None
     preprocess: PreprocessConfig = field(default_factory=PreprocessConfig)
 
     def __post_init__(self) -> None:
         if not 0 < self.r2 <= self.r1:
             raise ValueError(f"need 0 < r2 <= r1, got r1={self.r1}, r2={self.r2}")
+        if self.saliency_peak is not None and self.saliency_peak <= 0:
+            raise ValueError(f"saliency_peak must be positive or null, got {self.saliency_peak}")
         if self.min_roi_points < 1:
             raise ValueError(f"min_roi_points must be >= 1, got {self.min_roi_points}")
         if self.backbone not in BACKBONES:

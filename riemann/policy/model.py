@@ -1,8 +1,9 @@
 """The RiEMann policy (paper section 4.2) as three named steps.
 
 1. :meth:`~RiEMannPolicy.locate`: ``phi`` scores every point (type-0); its softmax-weighted
-   mean is the saliency point, and the points within ``r1`` of it are the region of
-   interest B_ROI.
+   mean (with ``saliency_peak``, at inference: over the points near the top-scoring one)
+   is the saliency point, and the points within ``r1`` of it are the region of interest
+   B_ROI.
 2. :meth:`~RiEMannPolicy.translate`: on B_ROI, ``psi1`` gives a type-0 affordance whose
    softmax-weighted mean is the translation.
 3. :meth:`~RiEMannPolicy.orient`: ``psi2`` gives three type-1 fields (a fourth for the
@@ -26,8 +27,9 @@ jumps between parts of a receiver 13 cm away (6 cm of spread on the rack), the p
 nearest a query on the receiver's surface does not (4 mm). psi2's ROI and pooling are
 centred on the anchor, which lies on the cloud.
 
-Every step uses positions only through distances or softmax-weighted means, so the whole
-policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted pose moves by ``g``.
+Every step uses positions only through distances, invariant scores and softmax-weighted
+means, so the whole policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted
+pose moves by ``g``.
 """
 
 from __future__ import annotations
@@ -45,7 +47,12 @@ from riemann.policy.config import LossConfig, PolicyConfig
 from riemann.policy.contract import ScenePolicy
 from riemann.policy.loss import policy_loss
 from riemann.policy.output import PolicyOutput, TeacherForcing
-from riemann.policy.segments import segment_softmax, segment_sum, weighted_mean
+from riemann.policy.segments import (
+    segment_argmax,
+    segment_softmax,
+    segment_sum,
+    weighted_mean,
+)
 
 INPUT_IRREPS = "4x0e"  # RGB and a constant 1, so that black points still carry geometry
 
@@ -87,6 +94,15 @@ def _pool_weights(
     if fallback is None:
         fallback = 1 / segment_sum(torch.ones_like(near), roi.batch, B)[roi.batch]
     return torch.where(count > 0, near / count.clamp_min(1), fallback)
+
+
+def near_peak(logits: torch.Tensor, points: PointBatch, radius: float) -> torch.Tensor:
+    """``logits`` (M,) with the points farther than ``radius`` from their cloud's
+    top-scoring point masked out (-inf): a softmax of them reads the heat map's strongest
+    mode alone, equivariantly (the top point moves with the cloud)."""
+    top = points.xyz[segment_argmax(logits, points.batch, points.num_clouds)]
+    far = (points.xyz - top[points.batch]).norm(dim=-1) >= radius
+    return logits.masked_fill(far, -torch.inf)
 
 
 def nearest_points(xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
@@ -245,10 +261,16 @@ class RiEMannPolicy(ScenePolicy):
         )
 
     def locate(self, points: PointBatch) -> tuple[torch.Tensor, torch.Tensor]:
-        """phi: per-point logits (M,) and the saliency point (B, 3), their softmax mean."""
+        """phi: per-point logits (M,) and the saliency point (B, 3), their softmax mean;
+        at inference with ``saliency_peak``, the mean near the top-scoring point. Training
+        keeps the whole cloud's mean: its squared error is the gradient that reaches every
+        point, the peak's would reach only the points around a peak that may be wrong."""
         logits = self.saliency(points.xyz, input_features(points, points.xyz.dtype), points.batch)
         logits = logits[:, 0]
-        weights = segment_softmax(logits, points.batch, points.num_clouds)
+        read = logits
+        if self.config.saliency_peak is not None and not self.training:
+            read = near_peak(logits, points, self.config.saliency_peak)
+        weights = segment_softmax(read, points.batch, points.num_clouds)
         return logits, weighted_mean(weights, points.xyz, points.batch, points.num_clouds)
 
     def translate(

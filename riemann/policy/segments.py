@@ -12,10 +12,15 @@ def segment_sum(values: torch.Tensor, segment: torch.Tensor, count: int) -> torc
     return out.index_add_(0, segment, values)
 
 
+def segment_max(x: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
+    """Largest value of ``x`` (M,) within each segment -> (count,)."""
+    peak = torch.full((count,), -torch.inf, dtype=x.dtype, device=x.device)
+    return peak.scatter_reduce(0, segment, x, reduce="amax", include_self=True)
+
+
 def segment_logsumexp(x: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
     """log sum exp of ``x`` (M,) within each segment -> (count,)."""
-    peak = torch.full((count,), -torch.inf, dtype=x.dtype, device=x.device)
-    peak = peak.scatter_reduce(0, segment, x.detach(), reduce="amax", include_self=True)
+    peak = segment_max(x.detach(), segment, count)
     return peak + segment_sum((x - peak[segment]).exp(), segment, count).log()
 
 
@@ -27,6 +32,15 @@ def segment_log_softmax(x: torch.Tensor, segment: torch.Tensor, count: int) -> t
 def segment_softmax(logits: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
     """Softmax of ``logits`` (M,) within each segment."""
     return segment_log_softmax(logits, segment, count).exp()
+
+
+def segment_argmax(x: torch.Tensor, segment: torch.Tensor, count: int) -> torch.Tensor:
+    """Index into ``x`` (M,) of each segment's largest value (the first of ties) -> (count,)."""
+    peak = segment_max(x.detach(), segment, count)
+    index = torch.arange(x.shape[0], device=x.device)
+    index = torch.where(x.detach() == peak[segment], index, x.shape[0])
+    first = torch.full((count,), x.shape[0], dtype=index.dtype, device=x.device)
+    return first.scatter_reduce(0, segment, index, reduce="amin", include_self=True)
 
 
 def weighted_mean(
