@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from riemann import RiEMannPolicy
+from riemann import PolicyConfig, RiEMannPolicy
 from riemann.metrics import wilson_interval
 from riemann.rollout import evaluate_in_physics
 from riemann.sim import STAGES, TASKS, make
@@ -31,6 +31,9 @@ def test_every_stage_ships_a_checkpoint_that_loads_and_predicts(task, stage):
     R = out["pose"][:3, :3]
     assert np.allclose(R.T @ R, np.eye(3), atol=1e-5) and np.linalg.det(R) > 0
     assert (out["direction"] is not None) == (stage == "turn")
+    # The tables were made with phi read near its peak, as the sim preset now trains.
+    sim_preset = PolicyConfig.from_yaml("conf/model/sim.yaml")
+    assert policy.config.saliency_peak == sim_preset.saliency_peak
 
 
 def test_a_shipped_checkpoint_acts_in_physics(tmp_path):
