@@ -229,8 +229,10 @@ def _load_reports(results: Path) -> dict[tuple[str, str], dict]:
 
 
 def _recipe_name(record: dict) -> str:
-    """``sim_pick``, or ``pointnet2+sim_turn`` for a stage trained on two recipes."""
-    return "+".join(Path(p).stem for p in record.get("recipe", "?").split())
+    """``sim_pick``, or ``pointnet2+sim_turn`` for a stage trained on two recipes; with
+    `` (+ --fit-arg)`` where extra ``riemann.fit`` arguments changed it (its record has them)."""
+    name = "+".join(Path(p).stem for p in record.get("recipe", "?").split())
+    return f"{name} (+ --fit-arg)" if record.get("fit_args") else name
 
 
 def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str, tuple[list, list]]:

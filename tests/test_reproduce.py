@@ -107,7 +107,7 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
     write_evaluation(tmp_path, "riemann", eps, "conf/recipe/sim_pick.yaml", whole)
     baseline = [episode("T", 100_000, True, 0.5), episode("T", 100_001, True, 0.7)]
     recipes = "conf/recipe/pointnet2.yaml conf/recipe/sim_turn.yaml"
-    older = {"resumed": True}  # a record from before the training clock
+    older = {"resumed": True, "fit_args": ["--trainer.max_epochs=5"]}  # before the clock
     write_evaluation(tmp_path, "pointnet2", baseline, recipes, older)
     t1, t1b, t2, t3 = (p.read_text() for p in write_tables(tmp_path))
     # T: 1 of 2, Wilson [0.09, 0.91]; NP: 2 of 2, [0.34, 1.00]; paper 1.00 and 0.95.
@@ -128,7 +128,7 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
     assert "| mug_on_rack | riemann | place | 1/1 | - | 2/2 | - | - |" in t1b
     row = f"| 0.050 | {paper.PREDICT_SECONDS:.2f} | 1.50 |"
     assert "| mug_on_rack | riemann | pick | sim_pick " + row in t3
-    assert "| mug_on_rack | pointnet2 | pick | pointnet2+sim_turn " + row in t3
+    assert "| mug_on_rack | pointnet2 | pick | pointnet2+sim_turn (+ --fit-arg) " + row in t3
     # Training minutes over every resume; a run resumed from a checkpoint without a clock
     # timed only its own part and says so.
     assert "| 1.50 | 11 | 5.0 | 0.2 |" in t3
