@@ -110,7 +110,8 @@ def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrid
     overrides = json_.loads(
         next(a for a in place if a.startswith("--model.model_overrides=")).split("=", 1)[1]
     )
-    assert overrides["anchor"] is True and overrides["saliency"]["layers"] == 3, "the recipe's own"
+    # The recipes' own (sim_anchor.yaml, then deep_phi.yaml's phi of 4 layers of 10 cm).
+    assert overrides["anchor"] is True and overrides["saliency"]["layers"] == 4
     assert (overrides["r1"], overrides["r2"]) == (0.12, 0.02), "and the cell's"
 
 
