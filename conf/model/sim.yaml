@@ -29,9 +29,9 @@ anchor: false
 orientation_roi: translation
 min_roi_points: 16
 # phi's point is read near its top-scoring point, not over the whole cloud (the paper's
-# "centred on the point with the highest value"): distractors that drew a fifth of the
-# mass had pulled the whole-cloud mean 18-20 cm off. The shipped plane pick's D_geo on 20
-# DO scenes (seeds 100000+): mean 1.670 -> 0.184, T 0.212 -> 0.067; alike
-# for radii of 3-8 cm.
+# "centred on the point with the highest value"): distractors that drew part of the mass
+# pulled the whole-cloud mean off the target. With the same weights, physics success in DO
+# (python -m riemann.reproduce, results/tables/) went from 0.22 to 0.84 (plane) and 0.30 to
+# 0.70 (faucet); a throwaway probe found radii of 3-8 cm alike.
 saliency_peak: 0.03
 preprocess: {crop_center: [0.0, 0.0, 0.0], crop_side: 2.0, voxel_size: 0.01, max_points: 4096}

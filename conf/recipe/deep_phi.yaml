@@ -2,7 +2,7 @@
 # 4 layers of 10 cm (40 cm of reach, sim_anchor's 3 of 8 cm: 24 cm), so that it tells the
 # rack's top peg, 7 cm below the pole's end, from the lower pegs 15 and 28 cm down and from
 # the base. With 24 cm its top-scoring points were on a lower peg in 3 of 12 T scenes and
-# on the base in 8 of 10 DO scenes (after the expert's pick); with 40 cm the place's T
+# on the base in 8 of 10 DO scenes (a throwaway probe after the expert's pick); with 40 cm the place's T
 # D_geo went from 0.551 to 0.198 in physics and the task's T / NI / NP success from 0.55 /
 # 0.40 / 0.10 to 0.80 / 0.65 / 0.20 (DO 0.15 -> 0, ALL 0.10 both). model_overrides
 # replaces sim_anchor's, hence anchor: true again.
