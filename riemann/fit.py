@@ -5,6 +5,8 @@ recipe ``conf/recipe/sim_pick.yaml`` (the mug_on_rack pick stage from 10 simulat
 demonstrations, generated and cached on first use). Any option can be overridden
 (``--trainer.max_epochs 5``) or a recipe added on top (``--config my.yaml``);
 ``--print_config`` shows the resolved configuration, and ``--ckpt_path last`` resumes.
+Recipes compose: their ``model.model_overrides`` are merged in the order given
+(:func:`compose_model_overrides`), where jsonargparse would keep only the last one.
 Every output goes under ``--trainer.default_root_dir``: checkpoint callbacks without a
 ``dirpath`` write to ``<root>/checkpoints``, and ``logger: true`` means a CSV log and an
 offline wandb run under ``<root>``. Every checkpoint records the demonstrations it was
@@ -14,9 +16,13 @@ every resume (:class:`riemann.callbacks.TrainingClock`).
 
 from __future__ import annotations
 
+import json
 import os
 import sys
+from collections.abc import Sequence
+from pathlib import Path
 
+import yaml
 from lightning.pytorch.cli import LightningCLI
 from lightning.pytorch.loggers import CSVLogger, Logger, WandbLogger
 
@@ -24,11 +30,51 @@ from riemann.callbacks import RecordDemos, TrainingClock
 from riemann.data.datamodule import RiEMannDataModule
 from riemann.module import RiEMannModule
 from riemann.policy import policy_config_from_yaml
-from riemann.policy.config import CONF_DIR
+from riemann.policy.config import CONF_DIR, deep_merge
 
 DEFAULT_ROOT = "outputs/fit"  # where outputs go without --trainer.default_root_dir
 # The trainer, then the embedded default's recipe; a --config given by the user goes on top.
 DEFAULT_CONFIGS = (CONF_DIR / "fit.yaml", CONF_DIR / "recipe" / "sim_pick.yaml")
+
+
+OVERRIDES = "--model.model_overrides"
+
+
+def compose_model_overrides(args: Sequence[str], configs: Sequence[Path] = DEFAULT_CONFIGS) -> dict:
+    """The ``model.model_overrides`` of ``configs`` and then of the ``--config`` files and
+    ``--model.model_overrides`` values in ``args``, deep-merged in that order, so that a
+    recipe adds to the overrides of the recipes before it; a ``null`` clears them."""
+    merged: dict = {}
+    for kind, value in [("file", c) for c in configs] + list(_config_sources(args)):
+        if kind == "file":
+            model = (yaml.safe_load(Path(value).read_text()) or {}).get("model") or {}
+            if "model_overrides" not in model:
+                continue
+            overrides = model["model_overrides"]
+        else:
+            overrides = yaml.safe_load(value)
+        if overrides is not None and not isinstance(overrides, dict):
+            raise ValueError(f"{value}: model.model_overrides must be a mapping, got {overrides!r}")
+        merged = deep_merge(merged, overrides) if overrides is not None else {}
+    return merged
+
+
+def _config_sources(args: Sequence[str]):
+    """``("file", path)`` for each ``--config``, ``("value", text)`` for each
+    ``--model.model_overrides``, in the order of ``args`` (``--opt value`` or ``--opt=value``)."""
+    it = iter(args)
+    for arg in it:
+        name, eq, value = arg.partition("=")
+        if name in ("--config", OVERRIDES):
+            value = value if eq else next(it, "")
+            yield ("file" if name == "--config" else "value"), value
+
+
+def with_composed_overrides(args: list[str]) -> list[str]:
+    """``args`` with the composed overrides last, where they take the place of every other."""
+    if not any(a.partition("=")[0] in ("--config", OVERRIDES) for a in args):
+        return args
+    return [*args, f"{OVERRIDES}={json.dumps(compose_model_overrides(args))}"]
 
 
 def preprocess_of(model_config: str, model_overrides: dict | None) -> dict:
@@ -78,6 +124,7 @@ def main(args: list[str] | None = None) -> RiEMannCLI:
     args = sys.argv[1:] if args is None else args
     if not args or args[0].startswith("-"):
         args = ["fit", *args]
+    args = with_composed_overrides(args)
     return RiEMannCLI(
         RiEMannModule,
         RiEMannDataModule,

@@ -41,13 +41,12 @@ from pathlib import Path
 from typing import Any
 
 import optuna
-import yaml
 from optuna.storages import RDBStorage
 from optuna.storages.journal import JournalFileBackend, JournalStorage
 from optuna.trial import TrialState
 
 from riemann.files import write_text
-from riemann.policy.config import CONF_DIR, deep_merge
+from riemann.policy.config import CONF_DIR
 from riemann.runs import fit_in_subprocess
 from riemann.sim.settings import SETTINGS
 from riemann.tables import markdown_table, write_csv
@@ -303,16 +302,6 @@ def write_table(study: optuna.Study, sweep: Sweep, results: Path) -> Path:
 
 
 # -- the two kinds of cell -------------------------------------------------------------
-def _recipe_overrides(recipes: tuple[Path, ...]) -> dict:
-    """A stage's recipes' own ``model.model_overrides``, merged in the order they are given
-    (a cell's are merged into them, since a command-line dict replaces the recipes')."""
-    merged: dict = {}
-    for recipe in recipes:
-        model = (yaml.safe_load(Path(recipe).read_text()) or {}).get("model") or {}
-        merged = deep_merge(merged, model.get("model_overrides") or {})
-    return merged
-
-
 def physics_sweep(
     name: str,
     task: str,
@@ -340,11 +329,11 @@ def physics_sweep(
         return {
             stage: [
                 *preset.fit_args(stage, data),
-                "--model.model_overrides="
-                + json.dumps(deep_merge(_recipe_overrides(recipes), overrides(params))),
+                # merged over the recipes' own by riemann.fit (compose_model_overrides)
+                f"--model.model_overrides={json.dumps(overrides(params))}",
                 *fit_args(params),
             ]
-            for stage, recipes in preset.recipes.items()
+            for stage in preset.recipes
         }
 
     def evaluate(params: Params, checkpoints: dict[str, Path], trial_dir: Path) -> Metrics:

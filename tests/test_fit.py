@@ -143,3 +143,27 @@ def test_the_summary_reads_the_monitored_checkpoint_not_the_last(tmp_path):
     assert best_checkpoint(trainer) == tmp_path / "l.ckpt"
     (tmp_path / "b.ckpt").touch()
     assert best_checkpoint(trainer) == tmp_path / "b.ckpt"
+
+
+def test_recipes_add_to_the_overrides_of_the_recipes_before_them(tmp_path, capsys):
+    import yaml
+
+    from riemann.fit import compose_model_overrides
+
+    first, second = tmp_path / "first.yaml", tmp_path / "second.yaml"
+    first.write_text("model:\n  model_overrides: {r1: 0.1, saliency: {layers: 2, radius: 0.06}}\n")
+    second.write_text("model:\n  model_overrides: {direction: true, saliency: {layers: 3}}\n")
+    args = ["--config", str(first), f"--config={second}", "--model.model_overrides={r2: 0.02}"]
+    with pytest.raises(SystemExit):
+        main([*args, "--print_config"])
+    printed = yaml.safe_load(capsys.readouterr().out)["model"]["model_overrides"]
+    assert printed == {
+        "r1": 0.1,
+        "r2": 0.02,
+        "direction": True,
+        "saliency": {"layers": 3, "radius": 0.06},
+    }
+    cleared = ["--config", str(first), "--model.model_overrides=null", "--config", str(second)]
+    assert compose_model_overrides(cleared) == {"direction": True, "saliency": {"layers": 3}}
+    with pytest.raises(ValueError, match=r"\[0.1\].*must be a mapping"):
+        compose_model_overrides(["--model.model_overrides=[0.1]"])

@@ -11,6 +11,8 @@ import pytest
 import yaml
 
 from riemann import PolicyConfig, RiEMannPolicy
+from riemann.fit import main as fit_main
+from riemann.fit import preprocess_of
 from riemann.metrics import wilson_interval
 from riemann.reproduce import TaskPreset
 from riemann.rollout import evaluate_in_physics
@@ -38,24 +40,22 @@ def test_every_stage_ships_a_checkpoint_that_loads_and_predicts(task, stage):
     assert policy.config.saliency_peak == sim_preset.saliency_peak
 
 
-def _recipe_chain_preprocess(task: str, stage: str) -> dict:
-    """The pre-processing the preset's recipe chain trains ``stage`` with: as in
-    ``riemann.fit``, each ``model`` key is the last recipe's that sets it (a later
-    ``model_overrides`` replaces an earlier one), over conf/recipe/sim_pick.yaml."""
-    model = {}
-    for recipe in (Path("conf/recipe/sim_pick.yaml"), *TaskPreset.load(task).recipes[stage]):
-        model.update(yaml.safe_load(recipe.read_text()).get("model", {}))
-    config = PolicyConfig.from_yaml(model["model_config"], model.get("model_overrides"))
-    return config.to_dict()["preprocess"]
+def _recipe_chain_preprocess(task: str, stage: str, capsys) -> dict:
+    """The pre-processing ``riemann.fit`` trains ``stage`` with, as the preset calls it."""
+    with pytest.raises(SystemExit):
+        fit_main([*TaskPreset.load(task).fit_args(stage, Path("data")), "--print_config"])
+    model = yaml.safe_load(capsys.readouterr().out)["model"]
+    return preprocess_of(model["model_config"], model["model_overrides"])
 
 
 @pytest.mark.parametrize(("task", "stage"), [(t, s) for t in TASKS for s in STAGES[t]])
-def test_every_shipped_stage_sees_the_clouds_its_preset_trains_on(task, stage):
+def test_every_shipped_stage_sees_the_clouds_its_preset_trains_on(task, stage, capsys):
     """A recipe that changes the pre-processing (the mug place keeps every voxel) must
     come with a checkpoint trained on it, or the table was made with another one."""
     policy = RiEMannPolicy.load(shipped(task, stage))
     shipped_preprocess = json.loads(json.dumps(policy.config.to_dict()["preprocess"]))
-    assert shipped_preprocess == json.loads(json.dumps(_recipe_chain_preprocess(task, stage)))
+    trained_on = _recipe_chain_preprocess(task, stage, capsys)
+    assert shipped_preprocess == json.loads(json.dumps(trained_on))
 
 
 def test_a_shipped_checkpoint_acts_in_physics(tmp_path):

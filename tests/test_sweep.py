@@ -93,7 +93,7 @@ def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path):
 
 
 def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrides():
-    import json as json_
+    from riemann.fit import compose_model_overrides
 
     sys.path.insert(0, str(ROOT / "sweeps"))
     import radius_ablation
@@ -107,22 +107,7 @@ def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrid
     assert set(stages) == {"pick", "place"}
     place = stages["place"]
     assert place[place.index("--config") + 1].endswith("sim_anchor.yaml")
-    overrides = json_.loads(
-        next(a for a in place if a.startswith("--model.model_overrides=")).split("=", 1)[1]
-    )
+    overrides = compose_model_overrides(place)  # as riemann.fit resolves them
     # The recipes' own (sim_anchor.yaml, then deep_phi.yaml's phi of 4 layers of 10 cm).
     assert overrides["anchor"] is True and overrides["saliency"]["layers"] == 4
     assert (overrides["r1"], overrides["r2"]) == (0.12, 0.02), "and the cell's"
-
-
-def test_a_stage_with_several_recipes_gets_their_overrides_merged_in_order(tmp_path):
-    from riemann.sweep import _recipe_overrides
-
-    first, second = tmp_path / "first.yaml", tmp_path / "second.yaml"
-    first.write_text("model:\n  model_overrides: {r1: 0.1, saliency: {layers: 2, radius: 0.06}}\n")
-    second.write_text("model:\n  model_overrides: {direction: true, saliency: {layers: 3}}\n")
-    assert _recipe_overrides((first, second)) == {
-        "r1": 0.1,
-        "direction": True,
-        "saliency": {"layers": 3, "radius": 0.06},
-    }
