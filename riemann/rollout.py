@@ -159,16 +159,21 @@ def _fingerprint(
 
 
 def _load_done(path: Path, fingerprint: str) -> dict[tuple[str, int], dict]:
-    """Finished episodes of the same evaluation (same checkpoints), keyed by (setting, seed)."""
-    done = {}
+    """Finished episodes of the same evaluation (same checkpoints), keyed by (setting, seed).
+    The log is rewritten without the others' (other checkpoints, lines cut by a kill), so
+    that it holds one evaluation instead of growing by one every time the checkpoints change."""
+    done, lines = {}, []
     if path.exists():
-        for line in path.read_text().splitlines():
+        lines = path.read_text().splitlines()
+        for line in lines:
             try:
                 ep = json.loads(line)
             except json.JSONDecodeError:
                 continue  # a line cut by a kill: that episode runs again
             if ep.get("fingerprint") == fingerprint:
                 done[(ep["setting"], ep["seed"])] = ep
+    if len(lines) > len(done):
+        write_text(path, "".join(json.dumps(ep) + "\n" for ep in done.values()))
     return done
 
 

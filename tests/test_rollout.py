@@ -89,6 +89,9 @@ def test_cli_answers_bad_input_with_a_message_and_status_2(tmp_path, capsys):
 
 def test_evaluation_writes_its_report_and_resumes(tmp_path, pick_checkpoint):
     out = tmp_path / "eval"
+    out.mkdir()
+    stale = {"fingerprint": "other checkpoints", "setting": "T", "seed": TEST_SEED_START}
+    (out / "episodes.jsonl").write_text(json.dumps(stale) + "\n" + '{"cut by a ki')
     report = evaluate_in_physics(
         "mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, out=out, figures=tmp_path / "fig"
     )
@@ -104,7 +107,9 @@ def test_evaluation_writes_its_report_and_resumes(tmp_path, pick_checkpoint):
         assert (out / name).exists()
     assert "| T | " in (out / "evaluation.md").read_text()
     lines = (out / "episodes.jsonl").read_text().splitlines()
+    # this evaluation's episodes only: another's and a cut line are dropped, not run for
     assert [json.loads(x)["seed"] for x in lines] == [TEST_SEED_START, TEST_SEED_START + 1]
+    assert stale["fingerprint"] not in {json.loads(x)["fingerprint"] for x in lines}
 
     again = evaluate_in_physics("mug_on_rack", {"pick": pick_checkpoint}, ["T"], 3, out=out)
     lines = (out / "episodes.jsonl").read_text().splitlines()
