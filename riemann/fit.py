@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import yaml
@@ -46,33 +46,41 @@ def compose_model_overrides(args: Sequence[str], configs: Sequence[Path] = DEFAU
     recipe adds to the overrides of the recipes before it; a ``null`` clears them."""
     merged: dict = {}
     for kind, value in [("file", c) for c in configs] + list(_config_sources(args)):
-        if kind == "file":
-            model = (yaml.safe_load(Path(value).read_text()) or {}).get("model") or {}
-            if "model_overrides" not in model:
-                continue
-            overrides = model["model_overrides"]
-        else:
-            overrides = yaml.safe_load(value)
+        try:
+            if kind == "value":
+                overrides = yaml.safe_load(value)
+            elif not Path(value).is_file():
+                continue  # jsonargparse says that the file is missing
+            else:
+                model = (yaml.safe_load(Path(value).read_text()) or {}).get("model") or {}
+                if "model_overrides" not in model:
+                    continue
+                overrides = model["model_overrides"]
+        except yaml.YAMLError as e:
+            raise ValueError(f"{value}: not valid YAML ({e})") from e
         if overrides is not None and not isinstance(overrides, dict):
             raise ValueError(f"{value}: model.model_overrides must be a mapping, got {overrides!r}")
         merged = deep_merge(merged, overrides) if overrides is not None else {}
     return merged
 
 
-def _config_sources(args: Sequence[str]):
+CONFIG_FLAGS = ("-c", "--config")
+
+
+def _config_sources(args: Sequence[str]) -> Iterator[tuple[str, str]]:
     """``("file", path)`` for each ``--config``, ``("value", text)`` for each
     ``--model.model_overrides``, in the order of ``args`` (``--opt value`` or ``--opt=value``)."""
     it = iter(args)
     for arg in it:
         name, eq, value = arg.partition("=")
-        if name in ("--config", OVERRIDES):
+        if name in (*CONFIG_FLAGS, OVERRIDES):
             value = value if eq else next(it, "")
-            yield ("file" if name == "--config" else "value"), value
+            yield ("value" if name == OVERRIDES else "file"), value
 
 
 def with_composed_overrides(args: list[str]) -> list[str]:
     """``args`` with the composed overrides last, where they take the place of every other."""
-    if not any(a.partition("=")[0] in ("--config", OVERRIDES) for a in args):
+    if not any(a.partition("=")[0] in (*CONFIG_FLAGS, OVERRIDES) for a in args):
         return args
     return [*args, f"{OVERRIDES}={json.dumps(compose_model_overrides(args))}"]
 

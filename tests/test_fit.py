@@ -167,3 +167,7 @@ def test_recipes_add_to_the_overrides_of_the_recipes_before_them(tmp_path, capsy
     assert compose_model_overrides(cleared) == {"direction": True, "saliency": {"layers": 3}}
     with pytest.raises(ValueError, match=r"\[0.1\].*must be a mapping"):
         compose_model_overrides(["--model.model_overrides=[0.1]"])
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("model: {model_overrides: {r1: [0.1}}\n")
+    with pytest.raises(ValueError, match="broken.yaml: not valid YAML"):
+        compose_model_overrides(["-c", str(broken)])
