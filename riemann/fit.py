@@ -38,6 +38,7 @@ DEFAULT_CONFIGS = (CONF_DIR / "fit.yaml", CONF_DIR / "recipe" / "sim_pick.yaml")
 
 
 OVERRIDES = "--model.model_overrides"
+CONFIG_FLAGS = ("-c", "--config")
 
 
 def compose_model_overrides(args: Sequence[str], configs: Sequence[Path] = DEFAULT_CONFIGS) -> dict:
@@ -64,9 +65,6 @@ def compose_model_overrides(args: Sequence[str], configs: Sequence[Path] = DEFAU
     return merged
 
 
-CONFIG_FLAGS = ("-c", "--config")
-
-
 def _config_sources(args: Sequence[str]) -> Iterator[tuple[str, str]]:
     """``("file", path)`` for each ``--config``, ``("value", text)`` for each
     ``--model.model_overrides``, in the order of ``args`` (``--opt value`` or ``--opt=value``)."""
@@ -80,8 +78,8 @@ def _config_sources(args: Sequence[str]) -> Iterator[tuple[str, str]]:
 
 def with_composed_overrides(args: list[str]) -> list[str]:
     """``args`` with the composed overrides last, where they take the place of every other."""
-    if not any(a.partition("=")[0] in (*CONFIG_FLAGS, OVERRIDES) for a in args):
-        return args
+    if next(_config_sources(args), None) is None:
+        return args  # nothing of the user's to compose: the default configs apply as they are
     return [*args, f"{OVERRIDES}={json.dumps(compose_model_overrides(args))}"]
 
 

@@ -159,22 +159,25 @@ def _fingerprint(
 
 
 def _load_done(path: Path, fingerprint: str) -> dict[tuple[str, int], dict]:
-    """Finished episodes of the same evaluation (same checkpoints), keyed by (setting, seed).
-    The log is rewritten without the others' (other checkpoints, lines cut by a kill), so
-    that it holds one evaluation instead of growing by one every time the checkpoints change."""
-    done, lines = {}, []
+    """Finished episodes of the same evaluation (same checkpoints), keyed by (setting, seed)."""
+    done = {}
     if path.exists():
-        lines = path.read_text().splitlines()
-        for line in lines:
+        for line in path.read_text().splitlines():
             try:
                 ep = json.loads(line)
             except json.JSONDecodeError:
                 continue  # a line cut by a kill: that episode runs again
             if ep.get("fingerprint") == fingerprint:
                 done[(ep["setting"], ep["seed"])] = ep
-    if len(lines) > len(done):
-        write_text(path, "".join(json.dumps(ep) + "\n" for ep in done.values()))
     return done
+
+
+def _prune_log(path: Path, done: dict[tuple[str, int], dict]) -> None:
+    """Rewrite the log with ``done``'s episodes alone (dropping other checkpoints' and lines
+    cut by a kill), so that it holds one evaluation instead of growing by one every time
+    the checkpoints change, and a cut line cannot swallow the next episode appended."""
+    if path.exists() and len(path.read_text().splitlines()) > len(done):
+        write_text(path, "".join(json.dumps(ep) + "\n" for ep in done.values()))
 
 
 def evaluate_in_physics(
@@ -208,7 +211,10 @@ def evaluate_in_physics(
     env_options = dict(env_options or {})
     fingerprint = _fingerprint(task, networks, n_points, env_options)
     log = None if out is None else Path(out) / "episodes.jsonl"
-    done = {} if log is None else _load_done(log, fingerprint)
+    done = {}
+    if log is not None:
+        done = _load_done(log, fingerprint)
+        _prune_log(log, done)
     todo = [(s, k) for s in settings for k in seeds if (s, k) not in done]
     records = dict(done)
     policies = {stage: net.policy for stage, net in networks.items()}
