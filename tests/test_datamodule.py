@@ -7,7 +7,7 @@ import pytest
 import torch
 from matplotlib.colors import rgb_to_hsv
 
-from riemann.data.augment import ColorAugmentation, TargetPoseAugmentation
+from riemann.data.augment import ColorAugmentation
 from riemann.data.datamodule import DemoDataset
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.synthetic import synthetic_demo
@@ -74,41 +74,7 @@ def test_target_hue_turns_the_target_alone_and_keeps_its_saturation_and_value():
     assert np.ptp(hues) > 0.05, "the target's hue did not change between samples"
 
 
-def test_target_pose_augmentation_turns_the_target_alone_and_its_pose_with_it():
-    demo = _masked_demo()
-    every_point = PreprocessConfig(voxel_size=0.01, max_points=None)  # the stored order
-    no_colour = ColorAugmentation(jitter_std=0, drop_fraction=0, hsv_probability=0)
-    turn = TargetPoseAugmentation(probability=1.0)
-    dataset = DemoDataset([demo], every_point, augment=no_colour, target_pose=turn)
-    stored = dataset.samples[0]
-    mask = stored.target_mask
-    torch.manual_seed(2)
-    for _ in range(3):
-        item = dataset[0]
-        xyz, pose = item["xyz"].numpy().astype(np.float64), item["pose"].numpy()
-        np.testing.assert_allclose(xyz[~mask], stored.xyz[~mask])
-        # Rigidly, with the pose: the target's points in the pose's frame are unchanged.
-        before = (stored.xyz[mask] - stored.pose[:3, 3]) @ stored.pose[:3, :3]
-        after = (xyz[mask] - pose[:3, 3]) @ pose[:3, :3]
-        np.testing.assert_allclose(after, before, atol=1e-5)
-        # On the table still: its lowest point keeps its height.
-        assert xyz[mask, 2].min() == pytest.approx(stored.xyz[mask, 2].min(), abs=1e-5)
-        turned = np.arccos(np.clip((np.trace(pose[:3, :3].T @ stored.pose[:3, :3]) - 1) / 2, -1, 1))
-        assert turned > np.deg2rad(1)
-    kept = DemoDataset([demo], every_point, no_colour, target_pose=TargetPoseAugmentation(0.0))
-    np.testing.assert_array_equal(kept[0]["pose"].numpy(), stored.pose)
-    with pytest.raises(ValueError, match="probability in"):
-        TargetPoseAugmentation(probability=1.5)
-
-
-@pytest.mark.parametrize(
-    "augmentation, named",
-    [
-        ({"color_augmentation": ColorAugmentation(target_hue=0.5)}, "target_hue"),
-        ({"target_pose_augmentation": TargetPoseAugmentation()}, "target_pose_augmentation"),
-    ],
-)
-def test_target_augmentations_need_masked_demos(tmp_path, augmentation, named):
+def test_target_hue_needs_masked_demos(tmp_path):
     from riemann.data.datamodule import RiEMannDataModule
     from riemann.data.demo import demo_dir, write_demo
 
@@ -118,9 +84,13 @@ def test_target_augmentations_need_masked_demos(tmp_path, augmentation, named):
         demo.meta = {"seed": seed}
         write_demo(folder / f"episode_{seed:06d}.npz", demo)
     dm = RiEMannDataModule(
-        root=str(tmp_path), task="toy", stage="pick", val_fraction=0.34, **augmentation
+        root=str(tmp_path),
+        task="toy",
+        stage="pick",
+        val_fraction=0.34,
+        color_augmentation=ColorAugmentation(target_hue=0.5),
     )
-    with pytest.raises(ValueError, match=f"episode_000000.npz: no target_mask.*{named}"):
+    with pytest.raises(ValueError, match="episode_000000.npz: no target_mask"):
         dm.setup()
 
 

@@ -1,8 +1,6 @@
-"""Augmentations: the colour augmentations of paper appendix A.4, random rigid motions of
-a whole demonstration for the non-equivariant baseline (RiEMann needs none: it is
-equivariant, so moving the whole scene would teach it nothing), and random rotations of
-the target object alone within its scene (which an equivariant network cannot infer: the
-table and the cameras stay where they were)."""
+"""Augmentations: the colour augmentations of paper appendix A.4, and random rigid motions
+of a whole demonstration for the non-equivariant baseline (RiEMann needs none: it is
+equivariant, so pose augmentation would teach it nothing)."""
 
 from __future__ import annotations
 
@@ -92,58 +90,14 @@ class PoseAugmentation:
 
     def draw(self, xyz: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """A motion g (4, 4) for the cloud ``xyz`` (N, 3)."""
-        R = random_rotation(self.max_angle_deg, rng)
+        if self.max_angle_deg == 180:
+            R = Rotation.random(random_state=rng).as_matrix()
+        else:
+            axis = rng.normal(size=3)
+            angle = np.deg2rad(rng.uniform(0, self.max_angle_deg))
+            R = Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix()
         centre = xyz.mean(0)
         g = np.eye(4)
         g[:3, :3] = R
         g[:3, 3] = centre - R @ centre + rng.uniform(-self.max_shift, self.max_shift, 3)
-        return g
-
-
-def random_rotation(max_angle_deg: float, rng: np.random.Generator) -> np.ndarray:
-    """Uniform on SO(3) (``max_angle_deg`` 180), else about a uniform axis by at most
-    ``max_angle_deg``."""
-    if max_angle_deg == 180:
-        return Rotation.random(random_state=rng).as_matrix()
-    axis = rng.normal(size=3)
-    angle = np.deg2rad(rng.uniform(0, max_angle_deg))
-    return Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix()
-
-
-@dataclass(frozen=True)
-class TargetPoseAugmentation:
-    """A random rotation of the target object's points alone, with the target pose, in a
-    ``probability`` share of the training samples.
-
-    For stages whose target is fixed to the object (the mug's rim grasp): the object turns
-    about its centroid and is lifted or lowered along world z so that its lowest point
-    stays where it was (on the table), while the table, the other objects and the cameras'
-    view stay. The scene-wide motion that equivariance gives for free keeps the object
-    upright on a tilted table; new poses (NP) tip the object over on a level one, and the
-    table in the ROI then lies where no demonstration had it. The rotated points keep
-    their demonstration's occlusion: an approximation of the real view of a tipped object.
-    """
-
-    probability: float = 0.5
-    max_angle_deg: float = 180.0
-
-    def __post_init__(self) -> None:
-        if not 0 <= self.probability <= 1 or not 0 <= self.max_angle_deg <= 180:
-            raise ValueError(
-                "target pose augmentation needs probability in [0, 1], max_angle_deg in [0, 180]"
-            )
-
-    def draw(self, xyz: np.ndarray, target: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """A motion g (4, 4) of the target points ``xyz[target]``: the identity in the
-        samples left as demonstrated."""
-        g = np.eye(4)
-        if not target.any() or rng.random() >= self.probability:
-            return g
-        points = xyz[target].astype(np.float64)
-        centre = points.mean(0)
-        R = random_rotation(self.max_angle_deg, rng)
-        g[:3, :3] = R
-        g[:3, 3] = centre - R @ centre
-        moved_floor = (points @ R.T + g[:3, 3])[:, 2].min()
-        g[2, 3] += points[:, 2].min() - moved_floor
         return g

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from riemann.data.augment import ColorAugmentation, PoseAugmentation, TargetPoseAugmentation
+from riemann.data.augment import ColorAugmentation, PoseAugmentation
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.sampling import farthest_point_indices
@@ -47,8 +47,7 @@ class DemoDataset(Dataset):
     equivariant network cannot overfit the pose of 10 demos, but it can overfit their
     sampling: this is the augmentation that matters for geometry, colour the other. A
     ``pose`` augmentation (the non-equivariant baseline) also moves each sample by a random
-    rigid motion: cloud, target pose and direction together; a ``target_pose`` one turns
-    the target object alone, with the target pose and direction.
+    rigid motion: cloud, target pose and direction together.
     """
 
     def __init__(
@@ -57,13 +56,11 @@ class DemoDataset(Dataset):
         preprocess: PreprocessConfig,
         augment: ColorAugmentation | None,
         pose: PoseAugmentation | None = None,
-        target_pose: TargetPoseAugmentation | None = None,
     ):
         once = replace(preprocess, max_points=None)
         self.samples = [_preprocessed(d, once) for d in demos]
         self.max_points = preprocess.max_points
         self.augment, self.pose_augmentation = augment, pose
-        self.target_pose_augmentation = target_pose
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -80,15 +77,10 @@ class DemoDataset(Dataset):
         pose, direction = s.pose, s.direction
         if rng is not None:
             rgb = self.augment(rgb, rng, mask)
-            if self.target_pose_augmentation is not None:
-                g = self.target_pose_augmentation.draw(xyz, mask, rng)
-                xyz = xyz.copy()
-                xyz[mask] = xyz[mask] @ g[:3, :3].T + g[:3, 3]
-                pose, direction = _moved(g, pose, direction)
             if self.pose_augmentation is not None:
                 g = self.pose_augmentation.draw(xyz, rng)
-                xyz = xyz @ g[:3, :3].T + g[:3, 3]
-                pose, direction = _moved(g, pose, direction)
+                xyz, pose = xyz @ g[:3, :3].T + g[:3, 3], g @ pose
+                direction = None if direction is None else g[:3, :3] @ direction
         item = {
             "xyz": torch.as_tensor(xyz, dtype=torch.float32),
             "rgb": torch.as_tensor(rgb, dtype=torch.float32),
@@ -97,13 +89,6 @@ class DemoDataset(Dataset):
         if direction is not None:
             item["direction"] = torch.as_tensor(direction, dtype=torch.float64)
         return item
-
-
-def _moved(
-    g: np.ndarray, pose: np.ndarray, direction: np.ndarray | None
-) -> tuple[np.ndarray, np.ndarray | None]:
-    """The target pose and direction carried by the rigid motion ``g``."""
-    return g @ pose, None if direction is None else g[:3, :3] @ direction
 
 
 def collate_clouds(items: list[dict[str, Any]]) -> dict[str, Any]:
@@ -129,9 +114,7 @@ class RiEMannDataModule(L.LightningDataModule):
     ``augment`` turns the colour augmentation on, ``color_augmentation`` sets it (None:
     :class:`~riemann.data.augment.ColorAugmentation`'s defaults); with ``augment``,
     ``pose_augmentation`` also moves every training sample by a random rigid motion (the
-    baseline's recipe; None, the default, leaves poses as demonstrated), and
-    ``target_pose_augmentation`` turns the target object alone in some of them (needs
-    demos with a ``target_mask``).
+    baseline's recipe; None, the default, leaves poses as demonstrated).
     """
 
     def __init__(
@@ -149,7 +132,6 @@ class RiEMannDataModule(L.LightningDataModule):
         augment: bool = True,
         color_augmentation: ColorAugmentation | None = None,
         pose_augmentation: PoseAugmentation | None = None,
-        target_pose_augmentation: TargetPoseAugmentation | None = None,
         synthetic_episodes: int = 0,
         simulated_episodes: int = 0,
         preprocess: dict[str, Any] | None = None,
@@ -158,14 +140,9 @@ class RiEMannDataModule(L.LightningDataModule):
         if not 0 <= val_fraction < 1:
             raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
         self.color_augmentation, self.pose_augmentation = color_augmentation, pose_augmentation
-        self.target_pose_augmentation = target_pose_augmentation
-        augmentations = ["color_augmentation", "pose_augmentation", "target_pose_augmentation"]
-        self.save_hyperparameters(ignore=augmentations)
+        self.save_hyperparameters(ignore=["color_augmentation", "pose_augmentation"])
         self.hparams["color_augmentation"] = asdict(color_augmentation or ColorAugmentation())
         self.hparams["pose_augmentation"] = pose_augmentation and asdict(pose_augmentation)
-        self.hparams["target_pose_augmentation"] = target_pose_augmentation and asdict(
-            target_pose_augmentation
-        )
         self.preprocess = PreprocessConfig(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in (preprocess or {}).items()}
         )
@@ -209,25 +186,17 @@ class RiEMannDataModule(L.LightningDataModule):
             val_files = val_files[: h.val_episodes]
         aug = (self.color_augmentation or ColorAugmentation()) if h.augment else None
         train_demos = [read_demo(f) for f in train_files]
-        target_pose = self.target_pose_augmentation if h.augment else None
-        needs_mask = [
-            name
-            for name, on in [
-                ("data.color_augmentation.target_hue", aug is not None and aug.target_hue > 0),
-                ("data.target_pose_augmentation", target_pose is not None),
-            ]
-            if on
-        ]
-        for f, d in zip(train_files, train_demos, strict=True):
-            if needs_mask and d.target_mask is None:
-                raise ValueError(
-                    f"{f}: no target_mask, needed by {' and '.join(needs_mask)} "
-                    "(riemann.demos writes it: make the demos again)"
-                )
+        if aug is not None and aug.target_hue > 0:
+            for f, d in zip(train_files, train_demos, strict=True):
+                if d.target_mask is None:
+                    raise ValueError(
+                        f"{f}: no target_mask, which data.color_augmentation.target_hue "
+                        "needs (riemann.demos writes it: make the demos again)"
+                    )
         self.train_files = train_files
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
         pose = self.pose_augmentation if h.augment else None
-        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose, target_pose)
+        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose)
         self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
 
     def train_dataloader(self) -> DataLoader:
