@@ -152,7 +152,9 @@ def check_test_seeds(seeds: Iterable[int], networks: dict[str, StageNetwork]) ->
 def _fingerprint(
     task: str, networks: dict[str, StageNetwork], n_points: int, env_options: dict
 ) -> str:
-    parts = [task, str(n_points)] + [f"{s}={n.fingerprint}" for s, n in sorted(networks.items())]
+    # The task's version too: a changed benchmark (its success rule, its expert) reruns.
+    parts = [f"{task}@{TASK_CLASSES[task].version}", str(n_points)]
+    parts += [f"{s}={n.fingerprint}" for s, n in sorted(networks.items())]
     if env_options:  # absent for the plain evaluation, so its old logs still resume
         parts.append(json.dumps(env_options, sort_keys=True))
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]

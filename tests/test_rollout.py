@@ -87,6 +87,17 @@ def test_cli_answers_bad_input_with_a_message_and_status_2(tmp_path, capsys):
         evaluate.parse_checkpoints(["pick.ckpt"])
 
 
+def test_a_new_version_of_the_task_does_not_resume_the_old_episodes(monkeypatch, pick_checkpoint):
+    from riemann.rollout import _fingerprint
+    from riemann.sim.tasks import TASK_CLASSES
+
+    networks = load_stage_networks("mug_on_rack", {"pick": pick_checkpoint})
+    before = _fingerprint("mug_on_rack", networks, 8192, {})
+    mug = TASK_CLASSES["mug_on_rack"]
+    monkeypatch.setattr(mug, "version", mug.version + 1)
+    assert _fingerprint("mug_on_rack", networks, 8192, {}) != before
+
+
 def test_evaluation_writes_its_report_and_resumes(tmp_path, pick_checkpoint):
     out = tmp_path / "eval"
     out.mkdir()

@@ -69,3 +69,24 @@ def test_a_closed_loop_policy_sees_a_fresh_cloud_at_every_control_step():
     assert grasp.observe_s is not None and grasp.observe_s > 0
     assert turn.direction_error_deg == pytest.approx(0, abs=1e-6)
     assert len(policy.clouds) >= 2 + 3 and set(policy.clouds) == {(8192, 3)}
+
+
+class OtherSpoke(Expert):
+    """The expert, but pushing the cross handle's opposite spoke."""
+
+    def act(self, stage: str, observation: Observation) -> Action:
+        if stage == "grasp":
+            return Action(self.env.expert("grasp")["equivalent"][2])
+        return super().act(stage, observation)
+
+
+def test_any_spoke_of_a_cross_handle_is_a_success_with_zero_error():
+    env = make("turn_faucet", "NI", TEST_SEED_START)
+    assert env.task.params.design == "cross" and len(env.expert("grasp")["equivalent"]) == 4
+    result = run_episode(env, OtherSpoke(env))
+    assert result.success, result.reason
+    grasp, turn = result.stages
+    assert grasp.geodesic == pytest.approx(0, abs=1e-9)  # to the nearest spoke's push pose
+    assert turn.direction_error_deg == pytest.approx(0, abs=1e-6)
+    one_lever = make("turn_faucet", "T", SEED).expert("grasp")["equivalent"]
+    assert len(one_lever) == 1

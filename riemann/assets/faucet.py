@@ -49,6 +49,11 @@ class FaucetParams:
         """Height of the hub's underside, where the handle joint sits."""
         return self.body_height + 0.006
 
+    def spoke_angles(self) -> tuple[float, ...]:
+        """Angles about the joint axis of the lever (one) or of the cross's four spokes, in
+        the handle's frame: pushing any of them turns the handle alike."""
+        return (0.0,) if self.design == "lever" else (0.0, np.pi / 2, np.pi, 3 * np.pi / 2)
+
     def push_radius(self) -> float:
         """Distance from the joint axis at which the gripper pushes the lever."""
         return 0.8 * self.handle_length
@@ -72,8 +77,7 @@ def faucet_handle_parts(p: FaucetParams) -> list[trimesh.Trimesh]:
     """The handle's convex parts in its own frame (origin on the joint axis)."""
     t = p.handle_thickness
     parts = [cylinder_part(p.hub_radius, 0.0, t + 0.006, p.handle_color)]
-    angles = [0.0] if p.design == "lever" else [0.0, np.pi / 2, np.pi, 3 * np.pi / 2]
-    for a in angles:
+    for a in p.spoke_angles():
         c, s = np.cos(a), np.sin(a)
         rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
         center = rot @ np.array([p.handle_length / 2, 0.0, 0.003 + t / 2])

@@ -105,10 +105,15 @@ class Env:
             )
 
     def expert(self, stage: str) -> dict:
-        """The expert's target for ``stage``: ``{"pose": (4, 4), "direction": (3,) | None}``."""
+        """The expert's target for ``stage``: ``{"pose": (4, 4), "direction": (3,) | None,
+        "equivalent": [(4, 4), ...]}``, ``equivalent`` every pose that does the stage as
+        well as ``pose`` (the push poses beside a cross handle's four spokes; ``[pose]``
+        alone elsewhere), so that a policy's error is taken to the nearest of them."""
         self._check_stage(stage)
         out = self.task.expert(stage)
-        return {"pose": np.asarray(out["pose"], dtype=np.float64), "direction": out["direction"]}
+        pose = np.asarray(out["pose"], dtype=np.float64)
+        equivalent = [np.asarray(q, dtype=np.float64) for q in out.get("equivalent", [pose])]
+        return {"pose": pose, "direction": out["direction"], "equivalent": equivalent}
 
     def expert_direction(self) -> np.ndarray:
         """The expert's direction now, read from the simulator (a ``direction_stages``

@@ -233,9 +233,10 @@ def run_episode(env: Env, policy: Policy, record: Recorder | None = None) -> Epi
 
 
 def _errors(expert: dict, action: Action, env: Env, stage: str) -> dict:
-    """The action's errors against the expert's target (before either moves anything)."""
+    """The action's errors against the expert's target (before either moves anything), or
+    against the nearest of the poses that do the stage as well (a cross handle's spokes)."""
     pose = np.asarray(action.pose, dtype=np.float64)
-    target = expert["pose"]
+    target = min(expert["equivalent"], key=lambda q: float(geodesic_distance(q, pose)))
     out = {
         "geodesic": float(geodesic_distance(target, pose)),
         "translation_error": float(np.linalg.norm(pose[:3, 3] - target[:3, 3])),
@@ -248,6 +249,8 @@ def _errors(expert: dict, action: Action, env: Env, stage: str) -> dict:
     d = action.direction
     if stage in env.direction_stages and d is not None:
         d = np.asarray(d.first if isinstance(d, ClosedLoopDirection) else d, dtype=np.float64)
-        cos = d @ expert["direction"] / max(np.linalg.norm(d), 1e-12)
-        out["direction_error_deg"] = float(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+        e = np.asarray(expert["direction"], dtype=np.float64)
+        # atan2 of the cross and dot products: exact near 0, where arccos loses digits.
+        angle = np.arctan2(np.linalg.norm(np.cross(d, e)), d @ e)
+        out["direction_error_deg"] = float(np.degrees(angle))
     return out

@@ -11,8 +11,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+import torch
 
 from riemann.assets import faucet_base_parts, faucet_handle_parts
+from riemann.geometry import make_pose, rotation_about_z
 from riemann.sim.builder import build_revolute, to_matrix
 from riemann.sim.tasks.base import (
     PRE_DISTANCE,
@@ -40,7 +42,9 @@ class TurnFaucet(Task):
     """Reach the push pose beside the lever tip; push along the opening direction."""
 
     name = "turn_faucet"
-    version = 2  # 2: the push pose 1 cm beside the lever (4 mm before)
+    # 2: the push pose 1 cm beside the lever (4 mm before); 3: beside any spoke of a cross
+    # handle succeeds (the lever's alone did), and is the target the errors are taken to
+    version = 3
     direction_stages = ("turn",)
 
     def __init__(self, scene, layout, gripper, user_mesh=None):
@@ -84,8 +88,15 @@ class TurnFaucet(Task):
         """World pose of the handle link (origin on the joint axis, lever along x)."""
         return to_matrix(self.handle_link.pose)
 
-    def push_pose(self) -> np.ndarray:
-        """TCP beside the lever near its tip, fingers closed, approach down, x = tangent."""
+    def spoke_frames(self) -> list[np.ndarray]:
+        """World frames of the lever or of each spoke (origin on the joint axis, the spoke
+        along x), the lever's or the first spoke's first."""
+        spokes = make_pose(rotation_about_z(self.params.spoke_angles()), torch.zeros(3)).numpy()
+        return [self.handle_frame() @ spoke for spoke in spokes]
+
+    def push_poses(self) -> list[np.ndarray]:
+        """The push pose beside each spoke: TCP beside it near its tip, fingers closed,
+        approach down, x = tangent. The expert takes the first."""
         p = self.params
         gap = p.handle_width / 2 + FINGER_HALF_WIDTH + PUSH_CLEARANCE
         z = 0.003 + p.handle_thickness / 2
@@ -95,15 +106,22 @@ class TurnFaucet(Task):
             np.array([0, 0, -1.0]),
             np.array([p.push_radius(), -gap, z]),
         )
-        return self.handle_frame() @ local
+        return [spoke @ local for spoke in self.spoke_frames()]
+
+    def push_pose(self) -> np.ndarray:
+        """The expert's push pose: beside the lever, or the cross's first spoke."""
+        return self.push_poses()[0]
 
     def expert_direction(self) -> np.ndarray:
-        """Unit tangent of the lever at the push radius for opening (world frame)."""
-        return self.handle_frame()[:3, 1].copy()
+        """Unit tangent for opening of the spoke the hand is nearest (world frame)."""
+        tcp = self.gripper.tcp_pose()[:3, 3]
+        poses = self.push_poses()
+        nearest = int(np.argmin([np.linalg.norm(q[:3, 3] - tcp) for q in poses]))
+        return self.spoke_frames()[nearest][:3, 1].copy()
 
     def expert(self, stage: str) -> dict:
         if stage == "grasp":
-            return {"pose": self.push_pose(), "direction": None}
+            return {"pose": self.push_pose(), "direction": None, "equivalent": self.push_poses()}
         return {
             "pose": self.gripper.tcp_pose()
             if self.gripper.tcp_pose()[2, 3] < 2
@@ -159,12 +177,14 @@ class TurnFaucet(Task):
         return result(False, f"not turned: the handle turned {turned:.0f} of the 60 degrees needed")
 
     def _beside_lever(self, tcp: np.ndarray) -> bool:
-        """Whether the TCP is within ``BESIDE_LEVER`` of the lever's side, at the lever's
-        height."""
-        local = np.linalg.inv(self.handle_frame()) @ tcp
-        x, y, z = local[:3, 3]
+        """Whether the TCP is within ``BESIDE_LEVER`` of the side of the lever (or of a
+        spoke), at its height."""
         p = self.params
-        near_x = -0.005 <= x <= p.handle_length + 0.005
-        near_y = abs(y) <= p.handle_width / 2 + BESIDE_LEVER
-        near_z = -0.01 <= z <= p.handle_thickness + 0.015
-        return bool(near_x and near_y and near_z)
+        for spoke in self.spoke_frames():
+            x, y, z = (np.linalg.inv(spoke) @ tcp)[:3, 3]
+            near_x = -0.005 <= x <= p.handle_length + 0.005
+            near_y = abs(y) <= p.handle_width / 2 + BESIDE_LEVER
+            near_z = -0.01 <= z <= p.handle_thickness + 0.015
+            if near_x and near_y and near_z:
+                return True
+        return False
