@@ -2,8 +2,8 @@
 
 The hand keeps its orientation while it pushes (paper appendix A.5); the direction is
 re-read every control step of 1.5 cm. Success: grasp, the hand reached the pose and its
-fingers are beside the lever; turn, the handle turned at least 60 degrees from where it
-started, within 14 steps.
+fingers are beside the lever (or any spoke of a cross handle); turn, the handle turned at
+least 60 degrees from where it started, within 14 steps.
 """
 
 from __future__ import annotations
