@@ -20,7 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from riemann.files import write_json
-from riemann.geometry import geodesic_distance
+from riemann.geometry import geodesic_distance, rotation_about_z
 from riemann.sim import make
 from riemann.sim.builder import physx_body, to_matrix, to_sapien
 
@@ -31,10 +31,8 @@ def path_pose(start: np.ndarray, k: int, frames: int, radius: float, turn_deg: f
     ``turn_deg`` (a sine, so it turns both ways)."""
     phase = 2 * np.pi * k / frames
     yaw = np.deg2rad(turn_deg) * np.sin(phase)
-    c, s = np.cos(yaw), np.sin(yaw)
-    turn = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
     T = start.copy()
-    T[:3, :3] = turn @ start[:3, :3]
+    T[:3, :3] = rotation_about_z(yaw).numpy() @ start[:3, :3]
     T[:2, 3] = start[:2, 3] + radius * np.array([np.sin(phase), 1 - np.cos(phase)])
     return T
 

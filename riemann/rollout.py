@@ -160,25 +160,28 @@ def _fingerprint(
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 
-def _load_done(path: Path, fingerprint: str) -> dict[tuple[str, int], dict]:
-    """Finished episodes of the same evaluation (same checkpoints), keyed by (setting, seed)."""
-    done = {}
+def _load_done(path: Path, fingerprint: str) -> tuple[dict[tuple[str, int], dict], int]:
+    """Finished episodes of the same evaluation (same checkpoints), keyed by (setting, seed),
+    and the number of lines the log holds."""
+    done, lines = {}, []
     if path.exists():
-        for line in path.read_text().splitlines():
+        lines = path.read_text().splitlines()
+        for line in lines:
             try:
                 ep = json.loads(line)
             except json.JSONDecodeError:
                 continue  # a line cut by a kill: that episode runs again
             if ep.get("fingerprint") == fingerprint:
                 done[(ep["setting"], ep["seed"])] = ep
-    return done
+    return done, len(lines)
 
 
-def _prune_log(path: Path, done: dict[tuple[str, int], dict]) -> None:
-    """Rewrite the log with ``done``'s episodes alone (dropping other checkpoints' and lines
-    cut by a kill), so that it holds one evaluation instead of growing by one every time
-    the checkpoints change, and a cut line cannot swallow the next episode appended."""
-    if path.exists() and len(path.read_text().splitlines()) > len(done):
+def _prune_log(path: Path, done: dict[tuple[str, int], dict], n_lines: int) -> None:
+    """Rewrite the log of ``n_lines`` with ``done``'s episodes alone (dropping other
+    checkpoints' and lines cut by a kill), so that it holds one evaluation instead of
+    growing by one every time the checkpoints change, and a cut line cannot swallow the
+    next episode appended."""
+    if n_lines > len(done):
         write_text(path, "".join(json.dumps(ep) + "\n" for ep in done.values()))
 
 
@@ -215,8 +218,8 @@ def evaluate_in_physics(
     log = None if out is None else Path(out) / "episodes.jsonl"
     done = {}
     if log is not None:
-        done = _load_done(log, fingerprint)
-        _prune_log(log, done)
+        done, n_lines = _load_done(log, fingerprint)
+        _prune_log(log, done, n_lines)
     todo = [(s, k) for s in settings for k in seeds if (s, k) not in done]
     records = dict(done)
     policies = {stage: net.policy for stage, net in networks.items()}

@@ -18,6 +18,7 @@ import numpy as np
 import trimesh
 
 from riemann.assets.parts import Color, box_part, cylinder_part, rod_part
+from riemann.geometry import rotation_about_z
 
 Design = Literal["lever", "cross"]
 
@@ -78,8 +79,7 @@ def faucet_handle_parts(p: FaucetParams) -> list[trimesh.Trimesh]:
     t = p.handle_thickness
     parts = [cylinder_part(p.hub_radius, 0.0, t + 0.006, p.handle_color)]
     for a in p.spoke_angles():
-        c, s = np.cos(a), np.sin(a)
-        rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+        rot = rotation_about_z(a).numpy()
         center = rot @ np.array([p.handle_length / 2, 0.0, 0.003 + t / 2])
         parts.append(
             box_part((p.handle_length, p.handle_width, t), center, p.handle_color, rotation=rot)

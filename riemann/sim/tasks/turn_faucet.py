@@ -94,18 +94,22 @@ class TurnFaucet(Task):
         spokes = make_pose(rotation_about_z(self.params.spoke_angles()), torch.zeros(3)).numpy()
         return [self.handle_frame() @ spoke for spoke in spokes]
 
-    def push_poses(self) -> list[np.ndarray]:
-        """The push pose beside each spoke: TCP beside it near its tip, fingers closed,
-        approach down, x = tangent. The expert takes the first."""
+    def _push_local(self) -> np.ndarray:
+        """The push pose in a spoke's frame: TCP beside the spoke near its tip, fingers
+        closed, approach down, x = tangent."""
         p = self.params
         gap = p.handle_width / 2 + FINGER_HALF_WIDTH + PUSH_CLEARANCE
         z = 0.003 + p.handle_thickness / 2
-        local = frame(
+        return frame(
             np.array([0, 1.0, 0]),
             np.array([1.0, 0, 0]),
             np.array([0, 0, -1.0]),
             np.array([p.push_radius(), -gap, z]),
         )
+
+    def push_poses(self) -> list[np.ndarray]:
+        """The push pose beside each spoke (:meth:`_push_local`). The expert takes the first."""
+        local = self._push_local()
         return [spoke @ local for spoke in self.spoke_frames()]
 
     def push_pose(self) -> np.ndarray:
@@ -115,9 +119,9 @@ class TurnFaucet(Task):
     def expert_direction(self) -> np.ndarray:
         """Unit tangent for opening of the spoke the hand is nearest (world frame)."""
         tcp = self.gripper.tcp_pose()[:3, 3]
-        poses = self.push_poses()
-        nearest = int(np.argmin([np.linalg.norm(q[:3, 3] - tcp) for q in poses]))
-        return self.spoke_frames()[nearest][:3, 1].copy()
+        spokes, local = self.spoke_frames(), self._push_local()
+        nearest = int(np.argmin([np.linalg.norm((s @ local)[:3, 3] - tcp) for s in spokes]))
+        return spokes[nearest][:3, 1].copy()
 
     def expert(self, stage: str) -> dict:
         if stage == "grasp":
