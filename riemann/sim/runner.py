@@ -236,9 +236,10 @@ def _errors(expert: dict, action: Action, env: Env, stage: str) -> dict:
     """The action's errors against the expert's target (before either moves anything), or
     against the nearest of the poses that do the stage as well (a cross handle's spokes)."""
     pose = np.asarray(action.pose, dtype=np.float64)
-    target = min(expert["equivalent"], key=lambda q: float(geodesic_distance(q, pose)))
+    geodesics = [float(geodesic_distance(q, pose)) for q in expert["equivalent"]]
+    target = expert["equivalent"][int(np.argmin(geodesics))]
     out = {
-        "geodesic": float(geodesic_distance(target, pose)),
+        "geodesic": min(geodesics),
         "translation_error": float(np.linalg.norm(pose[:3, 3] - target[:3, 3])),
         "rotation_error_deg": float(
             np.degrees(

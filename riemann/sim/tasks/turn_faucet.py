@@ -126,10 +126,9 @@ class TurnFaucet(Task):
     def expert(self, stage: str) -> dict:
         if stage == "grasp":
             return {"pose": self.push_pose(), "direction": None, "equivalent": self.push_poses()}
+        tcp = self.gripper.tcp_pose()
         return {
-            "pose": self.gripper.tcp_pose()
-            if self.gripper.tcp_pose()[2, 3] < 2
-            else self.push_pose(),
+            "pose": tcp if tcp[2, 3] < 2 else self.push_pose(),
             "direction": self.expert_direction(),
         }
 
