@@ -7,7 +7,7 @@ import pytest
 import torch
 from matplotlib.colors import rgb_to_hsv
 
-from riemann.data.augment import ColorAugmentation
+from riemann.data.augment import ColorAugmentation, TargetMotion
 from riemann.data.datamodule import DemoDataset
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.synthetic import synthetic_demo
@@ -74,7 +74,38 @@ def test_target_hue_turns_the_target_alone_and_keeps_its_saturation_and_value():
     assert np.ptp(hues) > 0.05, "the target's hue did not change between samples"
 
 
-def test_target_hue_needs_masked_demos(tmp_path):
+def test_target_motion_turns_the_target_and_its_pose_by_one_motion_and_sets_it_down():
+    demo = _masked_demo()
+    no_colour = ColorAugmentation(jitter_std=0, drop_fraction=0, hsv_probability=0)
+    config = PreprocessConfig(crop_side=None)  # no budget: the points keep their order
+    dataset = DemoDataset([demo], config, no_colour, target=TargetMotion(probability=1.0))
+    before = dataset.samples[0]
+    mask = before.target_mask
+    torch.manual_seed(0)
+    for _ in range(3):
+        item = dataset[0]
+        xyz, pose = item["xyz"].numpy().astype(np.float64), item["pose"].numpy()
+        g = pose @ np.linalg.inv(before.pose)  # the motion the target pose went through
+        np.testing.assert_allclose(g[:3, :3] @ g[:3, :3].T, np.eye(3), atol=1e-9)
+        assert np.degrees(np.arccos((np.trace(g[:3, :3]) - 1) / 2)) > 1  # it did turn
+        np.testing.assert_allclose(xyz[mask], before.xyz[mask] @ g[:3, :3].T + g[:3, 3], atol=1e-5)
+        np.testing.assert_array_equal(xyz[~mask], before.xyz[~mask])
+        assert xyz[mask, 2].min() == pytest.approx(before.xyz[mask, 2].min(), abs=1e-5)
+
+
+def test_target_motion_refuses_a_probability_out_of_range():
+    with pytest.raises(ValueError, match="probability must be in"):
+        TargetMotion(probability=0.0)
+
+
+@pytest.mark.parametrize(
+    "augmentation, named",
+    [
+        ({"color_augmentation": ColorAugmentation(target_hue=0.5)}, "target_hue"),
+        ({"target_motion": TargetMotion()}, "data.target_motion"),
+    ],
+)
+def test_target_augmentations_need_masked_demos(tmp_path, augmentation, named):
     from riemann.data.datamodule import RiEMannDataModule
     from riemann.data.demo import demo_dir, write_demo
 
@@ -88,9 +119,9 @@ def test_target_hue_needs_masked_demos(tmp_path):
         task="toy",
         stage="pick",
         val_fraction=0.34,
-        color_augmentation=ColorAugmentation(target_hue=0.5),
+        **augmentation,
     )
-    with pytest.raises(ValueError, match="episode_000000.npz: no target_mask"):
+    with pytest.raises(ValueError, match=f"episode_000000.npz: no target_mask, which .*{named}"):
         dm.setup()
 
 

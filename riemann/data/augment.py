@@ -1,6 +1,7 @@
-"""Augmentations: the colour augmentations of paper appendix A.4, and random rigid motions
-of a whole demonstration for the non-equivariant baseline (RiEMann needs none: it is
-equivariant, so pose augmentation would teach it nothing)."""
+"""Augmentations: the colour augmentations of paper appendix A.4, random rigid motions of
+a whole demonstration for the non-equivariant baseline (RiEMann needs none: it is
+equivariant, so pose augmentation would teach it nothing), and random rotations of the
+target object alone on its table (which equivariance does not cover)."""
 
 from __future__ import annotations
 
@@ -100,4 +101,38 @@ class PoseAugmentation:
         g = np.eye(4)
         g[:3, :3] = R
         g[:3, 3] = centre - R @ centre + rng.uniform(-self.max_shift, self.max_shift, 3)
+        return g
+
+
+@dataclass(frozen=True)
+class TargetMotion:
+    """A random rotation of the target object's points alone (and of the target pose with
+    them), about their centroid, the object then set down at the height of its lowest
+    point before; the rest of the scene stays.
+
+    Equivariance covers a rigid motion of the whole scene; a mug tipped over on a level
+    table is a motion of the mug against the table, which 10 upright demos never show
+    (setting NP). Applied to a sample with ``probability``; the rotation is uniform on
+    SO(3). Needs demos with a ``target_mask`` and a stage whose target moves with the
+    object (pick, grasp). Heights are along the cloud's z axis (the world frame of
+    :mod:`riemann.sim`).
+    """
+
+    probability: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0 < self.probability <= 1:
+            raise ValueError(f"target motion probability must be in (0, 1], got {self.probability}")
+
+    def draw(self, xyz: np.ndarray, mask: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """A motion g (4, 4) for the points ``xyz[mask]`` (identity when not drawn)."""
+        g = np.eye(4)
+        if rng.random() >= self.probability or not mask.any():
+            return g
+        target = xyz[mask]
+        R = Rotation.random(random_state=rng).as_matrix()
+        centre = target.mean(0)
+        g[:3, :3] = R
+        g[:3, 3] = centre - R @ centre
+        g[2, 3] += target[:, 2].min() - (target @ R.T + g[:3, 3])[:, 2].min()
         return g

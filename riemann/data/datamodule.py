@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from riemann.data.augment import ColorAugmentation, PoseAugmentation
+from riemann.data.augment import ColorAugmentation, PoseAugmentation, TargetMotion
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.sampling import farthest_point_indices
@@ -47,7 +47,8 @@ class DemoDataset(Dataset):
     equivariant network cannot overfit the pose of 10 demos, but it can overfit their
     sampling: this is the augmentation that matters for geometry, colour the other. A
     ``pose`` augmentation (the non-equivariant baseline) also moves each sample by a random
-    rigid motion: cloud, target pose and direction together.
+    rigid motion: cloud, target pose and direction together; a ``target`` motion turns the
+    target object's points and the target pose alone (:class:`TargetMotion`).
     """
 
     def __init__(
@@ -56,11 +57,12 @@ class DemoDataset(Dataset):
         preprocess: PreprocessConfig,
         augment: ColorAugmentation | None,
         pose: PoseAugmentation | None = None,
+        target: TargetMotion | None = None,
     ):
         once = replace(preprocess, max_points=None)
         self.samples = [_preprocessed(d, once) for d in demos]
         self.max_points = preprocess.max_points
-        self.augment, self.pose_augmentation = augment, pose
+        self.augment, self.pose_augmentation, self.target_motion = augment, pose, target
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -70,11 +72,16 @@ class DemoDataset(Dataset):
         # Drawn from torch's generator, which Lightning seeds (per worker, too).
         rng = None if self.augment is None else np.random.default_rng(int(torch.randint(2**31, ())))
         xyz, rgb, mask = s.xyz, s.rgb, s.target_mask
+        pose, direction = s.pose, s.direction
+        if rng is not None and self.target_motion is not None:
+            g = self.target_motion.draw(xyz, mask, rng)
+            xyz = xyz.copy()
+            xyz[mask] = xyz[mask] @ g[:3, :3].T + g[:3, 3]
+            pose = g @ pose
         if self.max_points is not None:
             start = 0 if rng is None else int(rng.integers(len(xyz)))
             keep = farthest_point_indices(xyz, self.max_points, start)
             xyz, rgb, mask = xyz[keep], rgb[keep], None if mask is None else mask[keep]
-        pose, direction = s.pose, s.direction
         if rng is not None:
             rgb = self.augment(rgb, rng, mask)
             if self.pose_augmentation is not None:
@@ -114,7 +121,8 @@ class RiEMannDataModule(L.LightningDataModule):
     ``augment`` turns the colour augmentation on, ``color_augmentation`` sets it (None:
     :class:`~riemann.data.augment.ColorAugmentation`'s defaults); with ``augment``,
     ``pose_augmentation`` also moves every training sample by a random rigid motion (the
-    baseline's recipe; None, the default, leaves poses as demonstrated).
+    baseline's recipe; None, the default, leaves poses as demonstrated) and
+    ``target_motion`` turns the target object alone (:class:`~riemann.data.augment.TargetMotion`).
     """
 
     def __init__(
@@ -132,6 +140,7 @@ class RiEMannDataModule(L.LightningDataModule):
         augment: bool = True,
         color_augmentation: ColorAugmentation | None = None,
         pose_augmentation: PoseAugmentation | None = None,
+        target_motion: TargetMotion | None = None,
         synthetic_episodes: int = 0,
         simulated_episodes: int = 0,
         preprocess: dict[str, Any] | None = None,
@@ -140,9 +149,12 @@ class RiEMannDataModule(L.LightningDataModule):
         if not 0 <= val_fraction < 1:
             raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
         self.color_augmentation, self.pose_augmentation = color_augmentation, pose_augmentation
-        self.save_hyperparameters(ignore=["color_augmentation", "pose_augmentation"])
+        self.target_motion = target_motion
+        augmentations = ["color_augmentation", "pose_augmentation", "target_motion"]
+        self.save_hyperparameters(ignore=augmentations)
         self.hparams["color_augmentation"] = asdict(color_augmentation or ColorAugmentation())
         self.hparams["pose_augmentation"] = pose_augmentation and asdict(pose_augmentation)
+        self.hparams["target_motion"] = target_motion and asdict(target_motion)
         self.preprocess = PreprocessConfig(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in (preprocess or {}).items()}
         )
@@ -186,17 +198,25 @@ class RiEMannDataModule(L.LightningDataModule):
             val_files = val_files[: h.val_episodes]
         aug = (self.color_augmentation or ColorAugmentation()) if h.augment else None
         train_demos = [read_demo(f) for f in train_files]
-        if aug is not None and aug.target_hue > 0:
-            for f, d in zip(train_files, train_demos, strict=True):
-                if d.target_mask is None:
-                    raise ValueError(
-                        f"{f}: no target_mask, which data.color_augmentation.target_hue "
-                        "needs (riemann.demos writes it: make the demos again)"
-                    )
+        needs_mask = [
+            name
+            for name, on in [
+                ("data.color_augmentation.target_hue", aug is not None and aug.target_hue > 0),
+                ("data.target_motion", aug is not None and self.target_motion is not None),
+            ]
+            if on
+        ]
+        for f, d in zip(train_files, train_demos, strict=True):
+            if needs_mask and d.target_mask is None:
+                raise ValueError(
+                    f"{f}: no target_mask, which {' and '.join(needs_mask)} need(s) "
+                    "(riemann.demos writes it: make the demos again)"
+                )
         self.train_files = train_files
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
         pose = self.pose_augmentation if h.augment else None
-        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose)
+        target = self.target_motion if h.augment else None
+        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose, target)
         self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
 
     def train_dataloader(self) -> DataLoader:
