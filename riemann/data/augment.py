@@ -124,15 +124,21 @@ class TargetMotion:
         if not 0 < self.probability <= 1:
             raise ValueError(f"target motion probability must be in (0, 1], got {self.probability}")
 
-    def draw(self, xyz: np.ndarray, mask: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """A motion g (4, 4) for the points ``xyz[mask]`` (identity when not drawn)."""
-        g = np.eye(4)
+    def __call__(
+        self, xyz: np.ndarray, mask: np.ndarray, pose: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The cloud ``xyz`` (N, 3) with its points ``mask`` moved, and the target ``pose``
+        (4, 4) with them; both as given when not drawn."""
         if rng.random() >= self.probability or not mask.any():
-            return g
+            return xyz, pose
         target = xyz[mask]
         R = Rotation.random(random_state=rng).as_matrix()
         centre = target.mean(0)
-        g[:3, :3] = R
-        g[:3, 3] = centre - R @ centre
-        g[2, 3] += target[:, 2].min() - (target @ R.T + g[:3, 3])[:, 2].min()
-        return g
+        moved = (target - centre) @ R.T + centre
+        shift = target[:, 2].min() - moved[:, 2].min()
+        moved[:, 2] += shift
+        g = np.eye(4)
+        g[:3, :3], g[:3, 3] = R, centre - R @ centre + [0.0, 0.0, shift]
+        out = xyz.copy()
+        out[mask] = moved
+        return out, g @ pose

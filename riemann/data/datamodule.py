@@ -74,10 +74,7 @@ class DemoDataset(Dataset):
         xyz, rgb, mask = s.xyz, s.rgb, s.target_mask
         pose, direction = s.pose, s.direction
         if rng is not None and self.target_motion is not None:
-            g = self.target_motion.draw(xyz, mask, rng)
-            xyz = xyz.copy()
-            xyz[mask] = xyz[mask] @ g[:3, :3].T + g[:3, 3]
-            pose = g @ pose
+            xyz, pose = self.target_motion(xyz, mask, pose, rng)
         if self.max_points is not None:
             start = 0 if rng is None else int(rng.integers(len(xyz)))
             keep = farthest_point_indices(xyz, self.max_points, start)
@@ -198,24 +195,23 @@ class RiEMannDataModule(L.LightningDataModule):
             val_files = val_files[: h.val_episodes]
         aug = (self.color_augmentation or ColorAugmentation()) if h.augment else None
         train_demos = [read_demo(f) for f in train_files]
-        needs_mask = [
-            name
-            for name, on in [
-                ("data.color_augmentation.target_hue", aug is not None and aug.target_hue > 0),
-                ("data.target_motion", aug is not None and self.target_motion is not None),
-            ]
-            if on
+        target = self.target_motion if h.augment else None
+        needs_mask = []  # the options that read the target's points
+        if aug is not None and aug.target_hue > 0:
+            needs_mask.append("data.color_augmentation.target_hue")
+        if target is not None:
+            needs_mask.append("data.target_motion")
+        missing = [
+            f for f, d in zip(train_files, train_demos, strict=True) if d.target_mask is None
         ]
-        for f, d in zip(train_files, train_demos, strict=True):
-            if needs_mask and d.target_mask is None:
-                raise ValueError(
-                    f"{f}: no target_mask, which {' and '.join(needs_mask)} need(s) "
-                    "(riemann.demos writes it: make the demos again)"
-                )
+        if needs_mask and missing:
+            raise ValueError(
+                f"{missing[0]}: no target_mask, which {' and '.join(needs_mask)} need(s) "
+                "(riemann.demos writes it: make the demos again)"
+            )
         self.train_files = train_files
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
         pose = self.pose_augmentation if h.augment else None
-        target = self.target_motion if h.augment else None
         self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose, target)
         self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
 
