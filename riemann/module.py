@@ -35,9 +35,9 @@ class RiEMannModule(L.LightningModule):
     configuration.
 
     ``model_config`` and ``model_overrides``: the policy's YAML and changes to it;
-    ``loss``: the loss weights (:class:`LossConfig`). ``roi_jitter``: RiEMann's teacher
-    forcing noise (:meth:`riemann.policy.RiEMannPolicy.training_loss`). The first
-    ``position_warmup_epochs`` train positions only. Validation always uses predictions.
+    ``loss``: the loss weights (:class:`LossConfig`). ``roi_jitter``, ``pool_jitter``:
+    RiEMann's teacher forcing noise (:meth:`riemann.policy.RiEMannPolicy.training_loss`).
+    The first ``position_warmup_epochs`` train positions only. Validation always uses predictions.
     """
 
     def __init__(
@@ -52,6 +52,7 @@ class RiEMannModule(L.LightningModule):
         lr_gamma: float = 0.5,
         position_warmup_epochs: int = 1,
         roi_jitter: float = 0.0,
+        pool_jitter: float = 0.0,
     ):
         super().__init__()
         if isinstance(loss, dict):  # read back from a checkpoint's hyper-parameters
@@ -84,6 +85,7 @@ class RiEMannModule(L.LightningModule):
             self.loss,
             position_only=self.current_epoch < self.hparams.position_warmup_epochs,
             roi_jitter=self.hparams.roi_jitter,
+            pool_jitter=self.hparams.pool_jitter,
         )
         bs = len(batch["xyz"])
         self.log_dict({f"train/{k}": v for k, v in terms.items()}, batch_size=bs, prog_bar=False)

@@ -72,3 +72,35 @@ def test_pool_centre_follows_the_reference():
 
     torch.testing.assert_close(exact.axes[0], axes_pooled_at(target).detach())
     torch.testing.assert_close(predicted.axes[0], axes_pooled_at(predicted.translation[0]).detach())
+
+
+def test_pool_jitter_moves_psi2s_roi_and_pooling_together_and_leaves_psi1s_draw():
+    point = torch.zeros(4, 3)
+    torch.manual_seed(0)
+    plain = TeacherForcing.on(point, roi_jitter=0.01)
+    torch.manual_seed(0)
+    jittered = TeacherForcing.on(point, roi_jitter=0.01, pool_jitter=0.03)
+    assert plain.pool_center is None, "without the jitter psi2 pools at psi1's point"
+    torch.testing.assert_close(plain.orientation_center, point)
+    assert jittered.pool_center is jittered.orientation_center
+    offset = jittered.pool_center - point
+    assert offset.norm(dim=-1).min() > 0 and offset.abs().max() < 0.03 * 5
+    assert not torch.equal(jittered.roi_center, jittered.pool_center)
+
+
+def test_training_with_pool_jitter_pools_off_the_target():
+    module = RiEMannModule(model_overrides=TINY, pool_jitter=0.05)
+    policy, batch = module.policy, _batch()
+    target = batch["pose"][0, :3, 3].float()
+    torch.manual_seed(0)
+    teacher = TeacherForcing.on(target[None], pool_jitter=0.05)
+    with torch.no_grad():
+        out = policy(batch["xyz"], batch["rgb"], teacher=teacher)
+    pooled = out.orientation_roi.xyz[out.pool_weights > 0]
+    assert (pooled - teacher.pool_center).norm(dim=-1).max() < policy.config.r2
+    losses = []
+    for jitter in (0.0, module.hparams.pool_jitter):
+        torch.manual_seed(0)
+        with torch.no_grad():
+            losses.append(policy.training_loss(batch, module.loss, pool_jitter=jitter))
+    assert losses[0]["total"] != losses[1]["total"], "the jitter reaches the loss"

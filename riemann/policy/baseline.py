@@ -254,6 +254,7 @@ class PointNetPolicy(ScenePolicy):
         loss: LossConfig,
         position_only: bool = False,
         roi_jitter: float = 0.0,
+        pool_jitter: float = 0.0,
     ) -> dict[str, torch.Tensor]:
         """``MSE(translation) + heatmap_weight * KL(heat map) + axis_weight * (MSE(R)
         [+ MSE(direction)])``; the orientation terms are dropped while ``position_only``.
@@ -262,6 +263,7 @@ class PointNetPolicy(ScenePolicy):
         rather than ignored."""
         unused = {
             "roi_jitter": roi_jitter,
+            "pool_jitter": pool_jitter,
             "loss.translation_heatmap_weight": loss.translation_heatmap_weight,
             "loss.axis_field_weight": loss.axis_field_weight,
         }

@@ -54,6 +54,7 @@ class ScenePolicy(nn.Module):
         loss: LossConfig,
         position_only: bool = False,
         roi_jitter: float = 0.0,
+        pool_jitter: float = 0.0,
     ) -> dict[str, torch.Tensor]:
         """The loss terms of one training batch (``"total"`` is minimised); the orientation
         terms are dropped while ``position_only``."""

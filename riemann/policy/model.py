@@ -177,14 +177,17 @@ class RiEMannPolicy(ScenePolicy):
         loss: LossConfig,
         position_only: bool = False,
         roi_jitter: float = 0.0,
+        pool_jitter: float = 0.0,
     ) -> dict[str, torch.Tensor]:
         """Loss terms of one training batch under teacher forcing, as in the authors'
         code: both ROIs and psi2's pooling centred on the true point (the target, or the
         anchor), psi1's ROI moved by Gaussian noise of ``roi_jitter`` metres per axis so
         that psi1 learns to find the target from ROIs as far off as phi's; psi2 pools at
-        psi1's prediction, so that it learns correct axes wherever psi1 points."""
+        psi1's prediction, so that it learns correct axes wherever psi1 points, or with
+        ``pool_jitter`` at the true point moved by noise of that many metres per axis."""
         reference = self.reference_point(batch["xyz"], batch["pose"])
-        out = self(batch["xyz"], batch["rgb"], teacher=TeacherForcing.on(reference, roi_jitter))
+        teacher = TeacherForcing.on(reference, roi_jitter, pool_jitter=pool_jitter)
+        out = self(batch["xyz"], batch["rgb"], teacher=teacher)
         return policy_loss(
             out,
             batch["pose"],

@@ -53,12 +53,24 @@ class TeacherForcing:
     pool_center: torch.Tensor | None = None  # (B, 3) the r2 pooling, instead of psi1's point
 
     @classmethod
-    def on(cls, point: torch.Tensor, roi_jitter: float = 0.0, pool: bool = False) -> TeacherForcing:
+    def on(
+        cls,
+        point: torch.Tensor,
+        roi_jitter: float = 0.0,
+        pool: bool = False,
+        pool_jitter: float = 0.0,
+    ) -> TeacherForcing:
         """Both ROIs centred on ``point`` (B, 3), psi1's moved by Gaussian noise of
         ``roi_jitter`` metres per axis (so that psi1 learns to find the target from ROIs
-        as far off as phi's); the pooling too when ``pool``."""
+        as far off as phi's); the pooling too when ``pool``. With ``pool_jitter``, psi2's
+        ROI and pooling move together by noise of that many metres per axis, as they
+        follow psi1's point at inference, so that psi2 learns the target's axes from
+        points as far off as psi1's."""
+        orientation = point
+        if pool_jitter:
+            orientation = point + pool_jitter * torch.randn_like(point)
         return cls(
             roi_center=point + roi_jitter * torch.randn_like(point),
-            orientation_center=point,
-            pool_center=point if pool else None,
+            orientation_center=orientation,
+            pool_center=orientation if pool or pool_jitter else None,
         )
