@@ -148,6 +148,8 @@ def test_riemann_only_training_options_are_refused_not_ignored():
     assert {"translation", "rotation", "heatmap", "total"} <= set(terms)
     with pytest.raises(ValueError, match="roi_jitter"):
         policy.training_loss(batch, LossConfig(), roi_jitter=0.01)
+    with pytest.raises(ValueError, match="pool_jitter"):
+        policy.training_loss(batch, LossConfig(), pool_jitter=0.01)
     with pytest.raises(ValueError, match="axis_field_weight"):
         policy.training_loss(batch, LossConfig(axis_field_weight=1.0))
 
