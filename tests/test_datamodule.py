@@ -7,7 +7,7 @@ import pytest
 import torch
 from matplotlib.colors import rgb_to_hsv
 
-from riemann.data.augment import ClutterPaste, ColorAugmentation, TargetMotion
+from riemann.data.augment import ColorAugmentation, TargetMotion
 from riemann.data.datamodule import DemoDataset
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.synthetic import synthetic_demo
@@ -96,66 +96,6 @@ def test_target_motion_turns_the_target_and_its_pose_by_one_motion_and_sets_it_d
 def test_target_motion_refuses_a_probability_out_of_range():
     with pytest.raises(ValueError, match="probability must be in"):
         TargetMotion(probability=0.0)
-
-
-def _table_with_target():
-    """A 1 cm grid of table at z = 0.1 and a 6 cm wide column (the target) at the origin."""
-    g = np.arange(-0.4, 0.4, 0.01)
-    table = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
-    table = table[np.linalg.norm(table, axis=1) > 0.03]
-    a, z = np.meshgrid(np.linspace(0, 2 * np.pi, 40), np.arange(0.1, 0.2, 0.01))
-    column = np.stack([0.03 * np.cos(a.ravel()), 0.03 * np.sin(a.ravel()), z.ravel()], 1)
-    xyz = np.concatenate([np.c_[table, np.full(len(table), 0.1)], column]).astype(np.float32)
-    mask = np.r_[np.zeros(len(table), bool), np.ones(len(column), bool)]
-    return xyz, np.full_like(xyz, 0.5), mask
-
-
-def test_clutter_stands_on_free_table_away_from_the_target_and_keeps_the_scene():
-    xyz, rgb, mask = _table_with_target()
-    paste = ClutterPaste(probability=1.0, count=(3, 3))
-    rng = np.random.default_rng(0)
-    for _ in range(5):
-        out_xyz, out_rgb, out_mask = paste(xyz, rgb, mask, rng)
-        n = len(xyz)
-        np.testing.assert_array_equal(out_xyz[:n], xyz)
-        np.testing.assert_array_equal(out_rgb[:n], rgb)
-        np.testing.assert_array_equal(out_mask[:n], mask)
-        added, colours = out_xyz[n:], out_rgb[n:]
-        assert len(added) > 50 and not out_mask[n:].any()
-        assert added[:, 2].min() == pytest.approx(0.1, abs=1e-3), "it stands on the table"
-        assert added[:, 2].max() > 0.13
-        assert np.linalg.norm(added[:, :2], axis=1).min() > 0.03 + paste.margin
-        assert colours.min() >= 0.1 and colours.max() <= 0.95
-        assert len(np.unique(colours, axis=0)) >= 2, "one colour per object"
-
-
-def test_clutter_is_not_pasted_where_nothing_is_flat_and_refuses_bad_settings():
-    rng = np.random.default_rng(1)
-    xyz = rng.uniform(-0.2, 0.2, (500, 3)).astype(np.float32)
-    rgb = np.full_like(xyz, 0.5)
-    out_xyz, out_rgb, out_mask = ClutterPaste(probability=1.0)(xyz, rgb, None, rng)
-    assert out_xyz.shape == xyz.shape and out_mask is None
-    for bad in ({"probability": 0.0}, {"count": (2, 1)}, {"count": (0, 2)}, {"spacing": 0.0}):
-        with pytest.raises(ValueError, match="clutter paste needs"):
-            ClutterPaste(**bad)
-
-
-def test_the_dataset_pastes_clutter_before_the_point_budget():
-    xyz, rgb, mask = _table_with_target()
-    demo = _demo()
-    demo.xyz, demo.rgb, demo.target_mask = xyz, rgb, mask
-    config = PreprocessConfig(crop_side=None)
-    plain = DemoDataset([demo], config, ColorAugmentation())[0]
-    dataset = DemoDataset([demo], config, ColorAugmentation(), clutter=ClutterPaste(1.0))
-    torch.manual_seed(0)
-    assert len(dataset[0]["xyz"]) > len(plain["xyz"])
-    budget = DemoDataset(
-        [demo],
-        PreprocessConfig(crop_side=None, max_points=256),
-        ColorAugmentation(),
-        clutter=ClutterPaste(1.0),
-    )
-    assert len(budget[0]["xyz"]) == 256
 
 
 @pytest.mark.parametrize(

@@ -1,17 +1,14 @@
 """Augmentations: the colour augmentations of paper appendix A.4, random rigid motions of
 a whole demonstration for the non-equivariant baseline (RiEMann needs none: it is
-equivariant, so pose augmentation would teach it nothing), and two changes of a scene
-that equivariance does not cover: random rotations of the target object alone on its
-table, and clutter pasted onto the table."""
+equivariant, so pose augmentation would teach it nothing), and random rotations of the
+target object alone on its table (which equivariance does not cover)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-import trimesh
 from matplotlib.colors import hsv_to_rgb, rgb_to_hsv
-from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 
@@ -145,103 +142,3 @@ class TargetMotion:
         out = xyz.copy()
         out[mask] = moved
         return out, g @ pose
-
-
-CLUTTER_SHAPES = ("box", "cylinder", "sphere", "cone", "tube")
-
-
-def clutter_mesh(shape: str, rng: np.random.Generator) -> trimesh.Trimesh:
-    """A primitive of ``shape`` (:data:`CLUTTER_SHAPES`) 6-12 cm across and 4-15 cm high,
-    standing on z = 0 and centred on the z axis."""
-    r, h = rng.uniform(0.03, 0.06), rng.uniform(0.04, 0.15)
-    if shape == "box":
-        mesh = trimesh.creation.box(extents=(2 * r * rng.uniform(0.5, 1.0), 2 * r, h))
-    elif shape == "cylinder":
-        mesh = trimesh.creation.cylinder(radius=r, height=h)
-    elif shape == "sphere":
-        mesh = trimesh.creation.icosphere(subdivisions=2, radius=r)
-    elif shape == "cone":
-        mesh = trimesh.creation.cone(radius=r, height=h)
-    elif shape == "tube":
-        mesh = trimesh.creation.annulus(r_min=r * rng.uniform(0.7, 0.9), r_max=r, height=h)
-    else:
-        raise ValueError(f"unknown clutter shape {shape!r}; expected one of {CLUTTER_SHAPES}")
-    mesh.apply_translation([0.0, 0.0, -mesh.bounds[0, 2]])
-    return mesh
-
-
-@dataclass(frozen=True)
-class ClutterPaste:
-    """Primitive objects (boxes, cylinders, spheres, cones, tubes of random size and
-    colour) pasted onto free, flat spots of the scene, in a share ``probability`` of the
-    samples, ``count`` (least, most) of them.
-
-    Ten demonstrations of an uncluttered table teach phi nothing about what is *not* the
-    target, so a cup-like object elsewhere can draw its peak (setting DO). The shapes are
-    generic primitives drawn here, not the benchmark's distractor set. A spot is a random
-    cloud point around which every point within the object's footprint plus ``margin``
-    lies within 5 mm of its height: free table, away from every object. The object's
-    surface is sampled every ``spacing`` metres (the training clouds' voxel), without its
-    bottom, which rests on the table. Heights are along the cloud's z axis.
-    """
-
-    probability: float = 0.5
-    count: tuple[int, int] = (1, 4)
-    spacing: float = 0.01
-    margin: float = 0.04
-
-    def __post_init__(self) -> None:
-        low, high = self.count
-        if not 0 < self.probability <= 1 or not 1 <= low <= high or self.spacing <= 0:
-            raise ValueError(
-                "clutter paste needs probability in (0, 1], 1 <= count[0] <= count[1] and "
-                f"spacing > 0, got {self.probability}, {self.count}, {self.spacing}"
-            )
-
-    def __call__(
-        self, xyz: np.ndarray, rgb: np.ndarray, mask: np.ndarray | None, rng: np.random.Generator
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """The cloud with clutter points appended (``mask`` False on them); as given when
-        not drawn or when no free spot is found."""
-        if rng.random() >= self.probability:
-            return xyz, rgb, mask
-        xyz_out, rgb_out = [xyz], [rgb]
-        for _ in range(int(rng.integers(self.count[0], self.count[1] + 1))):
-            cloud = np.concatenate(xyz_out)
-            mesh = clutter_mesh(CLUTTER_SHAPES[int(rng.integers(len(CLUTTER_SHAPES)))], rng)
-            spot = self._free_spot(
-                cloud, float(np.linalg.norm(mesh.vertices[:, :2], axis=1).max()), rng
-            )
-            if spot is None:
-                continue
-            points = (
-                self._surface(mesh, rng)
-                @ Rotation.from_euler("z", rng.uniform(0, 2 * np.pi)).as_matrix().T
-            )
-            xyz_out.append((points + spot).astype(xyz.dtype))
-            rgb_out.append(np.tile(rng.uniform(0.1, 0.95, 3), (len(points), 1)).astype(rgb.dtype))
-        added = sum(len(x) for x in xyz_out[1:])
-        if mask is not None:
-            mask = np.concatenate([mask, np.zeros(added, dtype=bool)])
-        return np.concatenate(xyz_out), np.concatenate(rgb_out), mask
-
-    def _free_spot(
-        self, xyz: np.ndarray, radius: float, rng: np.random.Generator, tries: int = 30
-    ) -> np.ndarray | None:
-        """A cloud point with free, flat ground ``radius + margin`` around it, or None."""
-        tree = cKDTree(xyz[:, :2])
-        for i in rng.integers(len(xyz), size=tries):
-            near = tree.query_ball_point(xyz[i, :2], radius + self.margin)
-            if len(near) > 1 and np.abs(xyz[near, 2] - xyz[i, 2]).max() < 0.005:
-                return xyz[i]
-        return None
-
-    def _surface(self, mesh: trimesh.Trimesh, rng: np.random.Generator) -> np.ndarray:
-        """Points every ``spacing`` metres over the faces that do not face down."""
-        up = mesh.face_normals[:, 2] > -0.5
-        area = float(mesh.area_faces[up].sum())
-        count = max(1, int(np.ceil(area / self.spacing**2)))
-        points, _ = trimesh.sample.sample_surface(
-            mesh, count, face_weight=mesh.area_faces * up, seed=rng
-        )
-        return points

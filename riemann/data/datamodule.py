@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from riemann.data.augment import ClutterPaste, ColorAugmentation, PoseAugmentation, TargetMotion
+from riemann.data.augment import ColorAugmentation, PoseAugmentation, TargetMotion
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.sampling import farthest_point_indices
@@ -48,8 +48,7 @@ class DemoDataset(Dataset):
     sampling: this is the augmentation that matters for geometry, colour the other. A
     ``pose`` augmentation (the non-equivariant baseline) also moves each sample by a random
     rigid motion: cloud, target pose and direction together; a ``target`` motion turns the
-    target object's points and the target pose alone (:class:`TargetMotion`); ``clutter``
-    pastes objects onto the table (:class:`ClutterPaste`).
+    target object's points and the target pose alone (:class:`TargetMotion`).
     """
 
     def __init__(
@@ -59,13 +58,11 @@ class DemoDataset(Dataset):
         augment: ColorAugmentation | None,
         pose: PoseAugmentation | None = None,
         target: TargetMotion | None = None,
-        clutter: ClutterPaste | None = None,
     ):
         once = replace(preprocess, max_points=None)
         self.samples = [_preprocessed(d, once) for d in demos]
         self.max_points = preprocess.max_points
         self.augment, self.pose_augmentation, self.target_motion = augment, pose, target
-        self.clutter = clutter
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -78,8 +75,6 @@ class DemoDataset(Dataset):
         pose, direction = s.pose, s.direction
         if rng is not None and self.target_motion is not None:
             xyz, pose = self.target_motion(xyz, mask, pose, rng)
-        if rng is not None and self.clutter is not None:
-            xyz, rgb, mask = self.clutter(xyz, rgb, mask, rng)
         if self.max_points is not None:
             start = 0 if rng is None else int(rng.integers(len(xyz)))
             keep = farthest_point_indices(xyz, self.max_points, start)
@@ -124,8 +119,7 @@ class RiEMannDataModule(L.LightningDataModule):
     :class:`~riemann.data.augment.ColorAugmentation`'s defaults); with ``augment``,
     ``pose_augmentation`` also moves every training sample by a random rigid motion (the
     baseline's recipe; None, the default, leaves poses as demonstrated) and
-    ``target_motion`` turns the target object alone (:class:`~riemann.data.augment.TargetMotion`)
-    and ``clutter`` pastes objects onto the table (:class:`~riemann.data.augment.ClutterPaste`).
+    ``target_motion`` turns the target object alone (:class:`~riemann.data.augment.TargetMotion`).
     """
 
     def __init__(
@@ -144,7 +138,6 @@ class RiEMannDataModule(L.LightningDataModule):
         color_augmentation: ColorAugmentation | None = None,
         pose_augmentation: PoseAugmentation | None = None,
         target_motion: TargetMotion | None = None,
-        clutter: ClutterPaste | None = None,
         synthetic_episodes: int = 0,
         simulated_episodes: int = 0,
         preprocess: dict[str, Any] | None = None,
@@ -153,13 +146,12 @@ class RiEMannDataModule(L.LightningDataModule):
         if not 0 <= val_fraction < 1:
             raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
         self.color_augmentation, self.pose_augmentation = color_augmentation, pose_augmentation
-        self.target_motion, self.clutter = target_motion, clutter
-        augmentations = ["color_augmentation", "pose_augmentation", "target_motion", "clutter"]
+        self.target_motion = target_motion
+        augmentations = ["color_augmentation", "pose_augmentation", "target_motion"]
         self.save_hyperparameters(ignore=augmentations)
         self.hparams["color_augmentation"] = asdict(color_augmentation or ColorAugmentation())
         self.hparams["pose_augmentation"] = pose_augmentation and asdict(pose_augmentation)
         self.hparams["target_motion"] = target_motion and asdict(target_motion)
-        self.hparams["clutter"] = clutter and asdict(clutter)
         self.preprocess = PreprocessConfig(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in (preprocess or {}).items()}
         )
@@ -220,8 +212,7 @@ class RiEMannDataModule(L.LightningDataModule):
         self.train_files = train_files
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
         pose = self.pose_augmentation if h.augment else None
-        clutter = self.clutter if h.augment else None
-        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose, target, clutter)
+        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose, target)
         self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
 
     def train_dataloader(self) -> DataLoader:
