@@ -74,7 +74,7 @@ def test_pool_centre_follows_the_reference():
     torch.testing.assert_close(predicted.axes[0], axes_pooled_at(predicted.translation[0]).detach())
 
 
-def test_pool_jitter_moves_psi2s_roi_and_pooling_together_and_leaves_psi1s_draw():
+def test_pool_jitter_moves_psi2s_roi_and_pooling_together_apart_from_psi1s():
     point = torch.zeros(4, 3)
     torch.manual_seed(0)
     plain = TeacherForcing.on(point, roi_jitter=0.01)
@@ -85,7 +85,7 @@ def test_pool_jitter_moves_psi2s_roi_and_pooling_together_and_leaves_psi1s_draw(
     assert jittered.pool_center is jittered.orientation_center
     offset = jittered.pool_center - point
     assert offset.norm(dim=-1).min() > 0 and offset.abs().max() < 0.03 * 5
-    assert not torch.equal(jittered.roi_center, jittered.pool_center)
+    assert not torch.equal(jittered.roi_center, jittered.pool_center), "two draws"
 
 
 def test_training_with_pool_jitter_pools_off_the_target():
