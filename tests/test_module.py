@@ -78,7 +78,6 @@ def test_pool_jitter_moves_psi2s_roi_and_pooling_together_apart_from_psi1s():
     point = torch.zeros(4, 3)
     torch.manual_seed(0)
     plain = TeacherForcing.on(point, roi_jitter=0.01)
-    torch.manual_seed(0)
     jittered = TeacherForcing.on(point, roi_jitter=0.01, pool_jitter=0.03)
     assert plain.pool_center is None, "without the jitter psi2 pools at psi1's point"
     torch.testing.assert_close(plain.orientation_center, point)
