@@ -13,24 +13,54 @@ from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.synthetic import synthetic_demo
 
 BUDGET = PreprocessConfig(max_points=128)
+SPACED = PreprocessConfig(spacing=0.02, max_points=128)  # 136 points, then the budget
 
 
 def _demo():
     return synthetic_demo(seed=3, num_points=512)
 
 
-def test_without_augmentation_a_sample_is_what_inference_sees():
+@pytest.mark.parametrize("config", [BUDGET, SPACED], ids=["budget", "spacing"])
+def test_without_augmentation_a_sample_is_what_inference_sees(config):
     demo = _demo()
-    item = DemoDataset([demo], BUDGET, augment=None)[0]
-    xyz, rgb = preprocess_cloud(demo.xyz, demo.rgb, BUDGET)
+    item = DemoDataset([demo], config, augment=None)[0]
+    xyz, rgb = preprocess_cloud(demo.xyz, demo.rgb, config)
     np.testing.assert_array_equal(item["xyz"].numpy(), xyz)
     np.testing.assert_array_equal(item["rgb"].numpy(), rgb)
     np.testing.assert_array_equal(item["pose"].numpy(), demo.pose)
 
 
-def test_augmentation_draws_new_samples_of_the_same_surfaces():
+def test_a_spacing_keeps_an_objects_density_whatever_else_is_in_the_scene():
+    """Why the mug's pick thins the cloud by a spacing (conf/recipe/even_spacing.yaml): a
+    farthest-point budget spaces points by the whole scene's area, so that other objects
+    thin the target; a spacing, or the voxel grid alone, leave it as it is."""
+    rng = np.random.default_rng(0)
+    thing = rng.uniform([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1], size=(3000, 3))
+    table = np.column_stack([rng.uniform(-1, 1, size=(4000, 2)), np.full(4000, -0.2)])
+    clutter = rng.uniform([0.4, 0.4, 0.0], [0.6, 0.6, 0.2], size=(3000, 3))
+
+    def points_on_the_thing(config, *rest):
+        xyz = np.vstack([thing, *rest])
+        xyz, _ = preprocess_cloud(xyz, np.full_like(xyz, 0.5), config)
+        return xyz[np.all(np.abs(xyz - [0, 0, 0.05]) <= 0.05 + 1e-9, axis=1)]
+
+    def counts(config):  # the thing's points beside the table, and beside table and clutter
+        return [len(points_on_the_thing(config, *rest)) for rest in ([table], [table, clutter])]
+
+    voxels = PreprocessConfig(voxel_size=0.01)
+    np.testing.assert_array_equal(
+        points_on_the_thing(voxels, table), points_on_the_thing(voxels, table, clutter)
+    )
+    alone, beside = counts(PreprocessConfig(voxel_size=0.01, spacing=0.025))
+    assert alone > 40 and abs(beside - alone) <= 0.1 * alone
+    alone, beside = counts(PreprocessConfig(voxel_size=0.01, max_points=4500))
+    assert beside < 0.8 * alone
+
+
+@pytest.mark.parametrize("config", [BUDGET, SPACED], ids=["budget", "spacing"])
+def test_augmentation_draws_new_samples_of_the_same_surfaces(config):
     demo = _demo()
-    dataset = DemoDataset([demo], BUDGET, augment=ColorAugmentation())
+    dataset = DemoDataset([demo], config, augment=ColorAugmentation())
     torch.manual_seed(0)
     a, b = dataset[0]["xyz"].numpy(), dataset[0]["xyz"].numpy()
     assert a.shape == b.shape == (128, 3)

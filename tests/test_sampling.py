@@ -1,4 +1,5 @@
-"""The fast farthest-point sampler picks the same points as the reference numpy loop."""
+"""The fast farthest-point sampler picks the same points as the reference numpy loop, and the
+spaced sampler the same as a budget that stops where it does."""
 
 from __future__ import annotations
 
@@ -33,3 +34,38 @@ def test_fast_fps_sample_keeps_colours_with_points():
 def test_fast_fps_rejects_a_bad_start():
     with pytest.raises(ValueError, match="start must index"):
         sampling.farthest_point_indices(np.zeros((10, 3)), 3, start=10)
+
+
+# (0.1: fewer points than open3d's head of a third, the loop starts from one point)
+@pytest.mark.parametrize(("spacing", "start"), [(0.03, 0), (0.03, 1234), (0.1, 5)])
+def test_a_spaced_sample_is_the_farthest_point_sample_that_reaches_its_spacing(spacing, start):
+    xyz = np.random.default_rng(1).uniform(0, 0.3, size=(3000, 3))
+    kept = sampling.spaced_indices(xyz, spacing, start)
+    assert start in kept and 10 < len(kept) < 1500
+    assert np.array_equal(kept, sampling.farthest_point_indices(xyz, len(kept), start))
+
+    def farthest_from(picked):
+        return np.linalg.norm(xyz[:, None] - xyz[None, picked], axis=-1).min(axis=1).max()
+
+    pairwise = np.linalg.norm(xyz[kept, None] - xyz[None, kept], axis=-1)
+    assert pairwise[~np.eye(len(kept), dtype=bool)].min() >= spacing
+    assert farthest_from(kept) < spacing
+    # one point fewer, and the spacing is not reached
+    assert farthest_from(sampling.farthest_point_indices(xyz, len(kept) - 1, start)) >= spacing
+
+
+def test_a_spaced_sample_keeps_the_same_points_under_a_rigid_motion():
+    rng = np.random.default_rng(3)
+    xyz = rng.uniform(-0.2, 0.2, size=(2000, 3))
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    moved = xyz @ q.T + rng.normal(size=3)
+    assert np.array_equal(
+        sampling.spaced_indices(xyz, 0.02, 7), sampling.spaced_indices(moved, 0.02, 7)
+    )
+
+
+def test_a_spaced_sample_rejects_a_bad_spacing_or_start():
+    with pytest.raises(ValueError, match="spacing must be positive"):
+        sampling.spaced_indices(np.zeros((4, 3)), 0.0)
+    with pytest.raises(ValueError, match="start must index one of the 4 points"):
+        sampling.spaced_indices(np.zeros((4, 3)), 0.01, start=4)

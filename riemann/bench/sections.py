@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 
 from riemann.bench.memory import probe_memory
 from riemann.bench.report import Report
@@ -207,6 +208,13 @@ def bench_other_costs(report: Report, args) -> None:
         row(
             f"FPS {n} -> {k}, open3d (sampling.py)",
             lambda b=big, k=k: sampling.farthest_point_sample(b, b, k),
+        )
+        # the same sample, stopped at the spacing the budget reaches instead of at k
+        at_k = big[sampling.farthest_point_indices(big, k)]
+        reached = float(cKDTree(at_k).query(big)[0].max()) * (1 + 1e-6)
+        row(
+            f"FPS {n} -> spacing {100 * reached:.1f} cm, spaced (sampling.py)",
+            lambda b=big, d=reached: sampling.spaced_indices(b, d),
         )
     vox, vox_rgb = voxel_downsample(raw_xyz, raw_rgb, 0.01)
     pos = torch.as_tensor(vox, dtype=torch.float32)

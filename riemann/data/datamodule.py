@@ -14,8 +14,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from riemann.data.augment import ColorAugmentation, PoseAugmentation, TargetMotion
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
-from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
-from riemann.data.sampling import farthest_point_indices
+from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud, sample_indices
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
 
 
@@ -41,9 +40,10 @@ def _preprocessed(demo: Demo, config: PreprocessConfig) -> Sample:
 class DemoDataset(Dataset):
     """Pre-processed demonstrations in memory, augmented when ``augment`` is given.
 
-    Crop and voxel grid run once. The point budget runs per sample: from point 0, as at
-    inference, without augmentation; from a random point with it, so that a stored cloud
-    denser than the budget gives a new sample of the same surfaces at every step. An
+    Crop and voxel grid run once. The spacing and the point budget run per sample
+    (:func:`~riemann.data.pointcloud.sample_indices`): as at inference without
+    augmentation; from a new random order and start with it, so that a stored cloud
+    denser than the sample gives a new sample of the same surfaces at every step. An
     equivariant network cannot overfit the pose of 10 demos, but it can overfit their
     sampling: this is the augmentation that matters for geometry, colour the other. A
     ``pose`` augmentation (the non-equivariant baseline) also moves each sample by a random
@@ -59,9 +59,9 @@ class DemoDataset(Dataset):
         pose: PoseAugmentation | None = None,
         target: TargetMotion | None = None,
     ):
-        once = replace(preprocess, max_points=None)
+        once = replace(preprocess, spacing=None, max_points=None)
         self.samples = [_preprocessed(d, once) for d in demos]
-        self.max_points = preprocess.max_points
+        self.preprocess = preprocess
         self.augment, self.pose_augmentation, self.target_motion = augment, pose, target
 
     def __len__(self) -> int:
@@ -75,10 +75,8 @@ class DemoDataset(Dataset):
         pose, direction = s.pose, s.direction
         if rng is not None and self.target_motion is not None:
             xyz, pose = self.target_motion(xyz, mask, pose, rng)
-        if self.max_points is not None:
-            start = 0 if rng is None else int(rng.integers(len(xyz)))
-            keep = farthest_point_indices(xyz, self.max_points, start)
-            xyz, rgb, mask = xyz[keep], rgb[keep], None if mask is None else mask[keep]
+        keep = sample_indices(xyz, self.preprocess, rng)
+        xyz, rgb, mask = xyz[keep], rgb[keep], None if mask is None else mask[keep]
         if rng is not None:
             rgb = self.augment(rgb, rng, mask)
             if self.pose_augmentation is not None:

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from riemann.data.sampling import farthest_point_sample
+from riemann.data.sampling import farthest_point_indices as fast_farthest_point_indices
+from riemann.data.sampling import spaced_indices
 
 
 @dataclass(frozen=True)
@@ -20,6 +21,7 @@ class PreprocessConfig:
     crop_center: tuple[float, float, float] = (0.0, 0.0, 0.0)
     crop_side: float | None = 2.0  # cube side in metres; None keeps everything
     voxel_size: float | None = None  # metres; None skips the voxel grid
+    spacing: float | None = None  # farthest-point sampling down to it (m); None: all
     max_points: int | None = None  # farthest-point budget; None keeps every point
 
 
@@ -97,15 +99,31 @@ def farthest_point_indices(xyz: np.ndarray, k: int, start: int = 0) -> np.ndarra
     return chosen
 
 
+def sample_indices(
+    xyz: np.ndarray, config: PreprocessConfig, rng: np.random.Generator | None = None
+) -> np.ndarray:
+    """Sorted indices of the points that the spacing and the point budget of ``config``
+    keep, in that order. Both sample the farthest points, from point 0 when ``rng`` is None
+    (inference) and from a random point otherwise (the DataModule: a new sample of the
+    same surfaces at every training step)."""
+    keep = np.arange(len(xyz))
+    if config.spacing is not None and len(xyz):
+        start = 0 if rng is None else int(rng.integers(len(xyz)))
+        keep = spaced_indices(xyz, config.spacing, start)
+    if config.max_points is not None:
+        start = 0 if rng is None else int(rng.integers(len(keep)))
+        keep = keep[fast_farthest_point_indices(xyz[keep], config.max_points, start)]  # open3d
+    return keep
+
+
 def preprocess_cloud(
     xyz: np.ndarray, rgb: np.ndarray, config: PreprocessConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Crop, voxel grid and farthest-point budget of ``config``, in that order; the same
-    in training (the DataModule) and at inference (``RiEMannPolicy.predict``)."""
+    """Crop, voxel grid, spacing and farthest-point budget of ``config``, in that order;
+    the same in training (the DataModule) and at inference (``RiEMannPolicy.predict``)."""
     if config.crop_side is not None:
         xyz, rgb = crop_to_cube(xyz, rgb, config.crop_center, config.crop_side)
     if config.voxel_size is not None:
         xyz, rgb = voxel_downsample(xyz, rgb, config.voxel_size)
-    if config.max_points is not None:
-        xyz, rgb = farthest_point_sample(xyz, rgb, config.max_points)  # open3d
-    return xyz, rgb
+    keep = sample_indices(xyz, config)
+    return xyz[keep], rgb[keep]

@@ -1,14 +1,23 @@
-"""Farthest-point sampling through open3d's C++ loop, about 10x faster than a numpy loop
+"""The pipeline's point samplers.
+
+Farthest-point sampling runs through open3d's C++ loop, about 10x faster than a numpy loop
 (``python -m riemann.bench``, ``results/bench/``). The selected set is the
 one of :func:`riemann.data.pointcloud.farthest_point_indices` computed in float64 (same
 start, same greedy rule); it comes back in increasing index order, not in selection
 order, which no consumer of a point cloud depends on.
+
+A spaced sample (:func:`spaced_indices`) stops at a distance, not at a count: a count
+spreads over the whole scene's area, so the density it leaves on an object depends on what
+else is in the scene.
 """
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import open3d as o3d
+from scipy.spatial import cKDTree
 
 
 def farthest_point_indices(xyz: np.ndarray, k: int, start: int = 0) -> np.ndarray:
@@ -36,3 +45,44 @@ def farthest_point_sample(
     """Down-sample to ``k`` points by farthest-point sampling (all points if fewer)."""
     idx = farthest_point_indices(xyz, k, start)
     return xyz[idx], rgb[idx]
+
+
+def spaced_indices(xyz: np.ndarray, spacing: float, start: int = 0) -> np.ndarray:
+    """Sorted indices of a farthest-point sample of ``xyz`` (N, 3) from ``start`` that stops
+    once every point lies within ``spacing`` of a kept one, instead of at a count.
+
+    No two kept points are closer than ``spacing``, and an object keeps the same density
+    whatever else is in the cloud. Where a budget stopped at that spacing it keeps the same
+    points. It depends on distances alone, so a rigid motion keeps the same indices.
+    open3d's sampler stops at a count only: it picks the first third of the points (the
+    sample's head whenever that has not reached the spacing yet), and a numpy loop goes
+    on from there, dropping the points already within ``spacing``, which can be neither
+    picked nor matter.
+    """
+    if spacing <= 0:
+        raise ValueError(f"spacing must be positive, got {spacing}")
+    n = len(xyz)
+    if not 0 <= start < n:
+        raise ValueError(f"start must index one of the {n} points, got {start}")
+    pts = np.asarray(xyz, dtype=np.float64)
+    limit = spacing**2
+    head = farthest_point_indices(pts, max(n // 3, 1), start)
+    nearest = cKDTree(pts[head]).query(pts)[0] ** 2  # to the kept points
+    if nearest.max() < limit:  # the head went past the spacing: start from one point
+        head = np.array([start])
+        nearest = np.einsum("ij,ij->i", pts - pts[start], pts - pts[start])
+    kept, live = [head], np.flatnonzero(nearest >= limit)
+    pts, nearest = pts[live], nearest[live]
+    for step in itertools.count(1):
+        if not len(live):
+            break
+        at = int(nearest.argmax())
+        if nearest[at] < limit:
+            break
+        kept.append(live[at : at + 1])
+        d = pts - pts[at]
+        np.minimum(nearest, np.einsum("ij,ij->i", d, d), out=nearest)
+        if step % 32 == 0:
+            far = nearest >= limit
+            live, pts, nearest = live[far], pts[far], nearest[far]
+    return np.sort(np.concatenate(kept))
