@@ -20,7 +20,7 @@ from riemann.sim import STAGES, TASKS, make
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
 UNSEEN_SEED = 300_000  # the tables use 100 000 on; demonstrations 0 to 99 999
-PICK_GEODESIC_LIMIT = 0.4  # the shipped pick: 0.181 on its 5 held-out T demos, 0.261 here
+PICK_GEODESIC_LIMIT = 0.4  # the shipped pick: 0.167 on its 5 held-out T demos, 0.164 here
 
 
 def shipped(task: str, stage: str) -> Path:

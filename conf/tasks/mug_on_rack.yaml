@@ -3,13 +3,15 @@ task: mug_on_rack
 demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
 stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
   # NI: new mug colours; a dense heat map keeps phi's peak on the mug, not the table; NP:
-  # the mug turned at random on the table in half the samples, psi2 trained off the point
+  # the mug turned at random on the table in half the samples, psi2 trained off the point;
+  # DO: the mug as dense whatever else is on the table
   pick:
     - conf/recipe/sim_pick.yaml
     - conf/recipe/target_colour.yaml
     - conf/recipe/phi_heatmap.yaml
     - conf/recipe/target_motion.yaml
     - conf/recipe/pool_jitter.yaml
+    - conf/recipe/even_spacing.yaml
   place: [conf/recipe/sim_anchor.yaml, conf/recipe/deep_phi.yaml]  # phi tells the top peg from the lower ones
 evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 20, seed: 100000}
 baselines:  # python -m riemann.reproduce --task mug_on_rack --policy NAME: same demos and seeds
