@@ -54,8 +54,8 @@ def spaced_indices(xyz: np.ndarray, spacing: float, start: int = 0) -> np.ndarra
     No two kept points are closer than ``spacing``, and an object keeps the same density
     whatever else is in the cloud. Where a budget stopped at that spacing it keeps the same
     points. It depends on distances alone, so a rigid motion keeps the same indices.
-    open3d's sampler stops at a count only: it picks the first third of the points (the
-    sample's head whenever that has not reached the spacing yet), and a numpy loop goes
+    open3d's sampler stops at a count only: it picks the sample's head (a third of the
+    points, or a third of that while the head reaches the spacing), and a numpy loop goes
     on from there, dropping the points already within ``spacing``, which can be neither
     picked nor matter.
     """
@@ -66,11 +66,13 @@ def spaced_indices(xyz: np.ndarray, spacing: float, start: int = 0) -> np.ndarra
         raise ValueError(f"start must index one of the {n} points, got {start}")
     pts = np.asarray(xyz, dtype=np.float64)
     limit = spacing**2
-    head = farthest_point_indices(pts, max(n // 3, 1), start)
-    nearest = cKDTree(pts[head]).query(pts)[0] ** 2  # to the kept points
-    if nearest.max() < limit:  # the head went past the spacing: start from one point
-        head = np.array([start])
-        nearest = np.einsum("ij,ij->i", pts - pts[start], pts - pts[start])
+    size = max(n // 3, 1)
+    while True:  # a head short of the spacing; a third as long while it goes past it
+        head = farthest_point_indices(pts, size, start)
+        nearest = cKDTree(pts[head]).query(pts)[0] ** 2  # to the kept points
+        if size == 1 or nearest.max() >= limit:
+            break
+        size = max(size // 3, 1)
     kept, live = [head], np.flatnonzero(nearest >= limit)
     pts, nearest = pts[live], nearest[live]
     for step in itertools.count(1):
