@@ -36,7 +36,7 @@ def test_fast_fps_rejects_a_bad_start():
         sampling.farthest_point_indices(np.zeros((10, 3)), 3, start=10)
 
 
-# (0.1: fewer points than open3d's head of a third, the loop starts from one point)
+# (0.1: fewer points than a third of the cloud, so open3d's head shrinks before the loop)
 @pytest.mark.parametrize(("spacing", "start"), [(0.03, 0), (0.03, 1234), (0.1, 5)])
 def test_a_spaced_sample_is_the_farthest_point_sample_that_reaches_its_spacing(spacing, start):
     xyz = np.random.default_rng(1).uniform(0, 0.3, size=(3000, 3))

@@ -42,7 +42,7 @@ class DemoDataset(Dataset):
 
     Crop and voxel grid run once. The spacing and the point budget run per sample
     (:func:`~riemann.data.pointcloud.sample_indices`): as at inference without
-    augmentation; from a new random order and start with it, so that a stored cloud
+    augmentation; from a random start with it, so that a stored cloud
     denser than the sample gives a new sample of the same surfaces at every step. An
     equivariant network cannot overfit the pose of 10 demos, but it can overfit their
     sampling: this is the augmentation that matters for geometry, colour the other. A
