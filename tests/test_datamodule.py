@@ -86,15 +86,15 @@ def test_target_hue_turns_the_target_alone_and_keeps_its_saturation_and_value():
     )
     config = PreprocessConfig(voxel_size=0.01, max_points=128)
     dataset = DemoDataset([demo], config, augment=only_target)
-    plain = DemoDataset([demo], config, augment=None)
+    stored_cloud = dataset.samples[0]  # cropped and voxelised, before the per-step sample
     torch.manual_seed(1)
     hues = []
     for _ in range(4):
         item = dataset[0]
         # The sample's points are the stored ones; look their mask and colour up.
-        stored = {tuple(p): i for i, p in enumerate(plain.samples[0].xyz.tolist())}
+        stored = {tuple(p): i for i, p in enumerate(stored_cloud.xyz.tolist())}
         idx = np.array([stored[tuple(p)] for p in item["xyz"].numpy().tolist()])
-        mask, before = plain.samples[0].target_mask[idx], plain.samples[0].rgb[idx]
+        mask, before = stored_cloud.target_mask[idx], stored_cloud.rgb[idx]
         after = item["rgb"].numpy()
         assert mask.any() and (~mask).any()
         np.testing.assert_allclose(after[~mask], before[~mask], atol=1e-6)

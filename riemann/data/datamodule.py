@@ -40,10 +40,11 @@ def _preprocessed(demo: Demo, config: PreprocessConfig) -> Sample:
 class DemoDataset(Dataset):
     """Pre-processed demonstrations in memory, augmented when ``augment`` is given.
 
-    Crop and voxel grid run once. The spacing and the point budget run per sample
-    (:func:`~riemann.data.pointcloud.sample_indices`): as at inference without
-    augmentation; from a random start with it, so that a stored cloud
-    denser than the sample gives a new sample of the same surfaces at every step. An
+    Without augmentation the whole pre-processing runs once, as at inference (a validation
+    sample is the same at every epoch). With it, crop and voxel grid run once and the
+    spacing and the point budget per sample, from a random start
+    (:func:`~riemann.data.pointcloud.sample_indices`), so that a stored cloud denser than
+    the sample gives a new sample of the same surfaces at every step. An
     equivariant network cannot overfit the pose of 10 demos, but it can overfit their
     sampling: this is the augmentation that matters for geometry, colour the other. A
     ``pose`` augmentation (the non-equivariant baseline) also moves each sample by a random
@@ -59,9 +60,10 @@ class DemoDataset(Dataset):
         pose: PoseAugmentation | None = None,
         target: TargetMotion | None = None,
     ):
-        once = replace(preprocess, spacing=None, max_points=None)
-        self.samples = [_preprocessed(d, once) for d in demos]
         self.preprocess = preprocess
+        if augment is not None:
+            preprocess = replace(preprocess, spacing=None, max_points=None)
+        self.samples = [_preprocessed(d, preprocess) for d in demos]
         self.augment, self.pose_augmentation, self.target_motion = augment, pose, target
 
     def __len__(self) -> int:
@@ -73,11 +75,11 @@ class DemoDataset(Dataset):
         rng = None if self.augment is None else np.random.default_rng(int(torch.randint(2**31, ())))
         xyz, rgb, mask = s.xyz, s.rgb, s.target_mask
         pose, direction = s.pose, s.direction
-        if rng is not None and self.target_motion is not None:
-            xyz, pose = self.target_motion(xyz, mask, pose, rng)
-        keep = sample_indices(xyz, self.preprocess, rng)
-        xyz, rgb, mask = xyz[keep], rgb[keep], None if mask is None else mask[keep]
         if rng is not None:
+            if self.target_motion is not None:
+                xyz, pose = self.target_motion(xyz, mask, pose, rng)
+            keep = sample_indices(xyz, self.preprocess, rng)
+            xyz, rgb, mask = xyz[keep], rgb[keep], None if mask is None else mask[keep]
             rgb = self.augment(rgb, rng, mask)
             if self.pose_augmentation is not None:
                 g = self.pose_augmentation.draw(xyz, rng)
