@@ -7,7 +7,7 @@ import pytest
 import torch
 from matplotlib.colors import rgb_to_hsv
 
-from riemann.data.augment import ColorAugmentation, TargetMotion
+from riemann.data.augment import ColorAugmentation, LocalThinning, TargetMotion
 from riemann.data.datamodule import DemoDataset
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud
 from riemann.data.synthetic import synthetic_demo
@@ -126,6 +126,54 @@ def test_target_motion_turns_the_target_and_its_pose_by_one_motion_and_sets_it_d
 def test_target_motion_refuses_a_probability_out_of_range():
     with pytest.raises(ValueError, match="probability must be in"):
         TargetMotion(probability=0.0)
+
+
+def test_local_thinning_drops_points_from_one_ball_near_the_target_and_keeps_the_rest():
+    rng = np.random.default_rng(0)
+    xyz = rng.uniform(-0.5, 0.5, size=(20000, 3))
+    target = xyz[0] + 1e-4  # the only cloud point within reach: the ball's centre
+    thinning = LocalThinning(
+        probability=1.0, min_radius=0.1, max_radius=0.1, min_keep=0.3, reach=0.001
+    )
+    inside = np.linalg.norm(xyz - xyz[0], axis=1) <= 0.1
+    shares = []
+    for _ in range(20):
+        keep = thinning(xyz, target, rng)
+        assert keep[~inside].all()
+        shares.append(keep[inside].mean())
+    assert min(shares) > 0.25 and max(shares) <= 1.0
+    assert np.ptp(shares) > 0.3, "the kept share is drawn per sample"
+    far = LocalThinning(probability=1.0, reach=0.001)
+    assert far(xyz, np.array([5.0, 5.0, 5.0]), rng).all()  # no point within reach
+
+
+def test_local_thinning_in_the_dataset_keeps_the_label_and_the_mask_with_the_points():
+    demo = _masked_demo()
+    no_colour = ColorAugmentation(jitter_std=0, drop_fraction=0, hsv_probability=0)
+    config = PreprocessConfig(crop_side=None)  # no budget: the points keep their order
+    thinning = LocalThinning(probability=1.0, min_keep=0.0, max_radius=0.2, reach=1.0)
+    dataset = DemoDataset([demo], config, no_colour, thinning=thinning)
+    before = dataset.samples[0]
+    torch.manual_seed(0)
+    sizes = {len(dataset[0]["xyz"]) for _ in range(5)}
+    assert max(sizes) < len(before.xyz) and len(sizes) > 1
+    item = dataset[0]
+    stored = {tuple(p) for p in before.xyz.tolist()}
+    assert all(tuple(p) in stored for p in item["xyz"].numpy().tolist())
+    np.testing.assert_array_equal(item["pose"].numpy(), before.pose)
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        ({"probability": 0.0}, "probability must be in"),
+        ({"min_radius": 0.2, "max_radius": 0.1}, "min_radius <= max_radius"),
+        ({"min_keep": 1.5}, "min_keep must be in"),
+    ],
+)
+def test_local_thinning_refuses_bad_arguments(arguments, message):
+    with pytest.raises(ValueError, match=message):
+        LocalThinning(**arguments)
 
 
 @pytest.mark.parametrize(

@@ -1,7 +1,8 @@
 """Augmentations: the colour augmentations of paper appendix A.4, random rigid motions of
 a whole demonstration for the non-equivariant baseline (RiEMann needs none: it is
-equivariant, so pose augmentation would teach it nothing), and random rotations of the
-target object alone on its table (which equivariance does not cover)."""
+equivariant, so pose augmentation would teach it nothing), random rotations of the
+target object alone on its table (which equivariance does not cover) and random local
+thinning of the cloud (which equivariance does not cover either)."""
 
 from __future__ import annotations
 
@@ -142,3 +143,50 @@ class TargetMotion:
         out = xyz.copy()
         out[mask] = moved
         return out, g @ pose
+
+
+@dataclass(frozen=True)
+class LocalThinning:
+    """Random points dropped from a ball near the target, so that density tells no part of
+    the scene from another.
+
+    The cameras sample an object's parts more or less densely depending on where it stands
+    and which way it faces; a network trained on 10 demos in one region learns the density
+    along with the shape. On the mug place, phi picked whichever of two pegs had more
+    points: the rack's top thinned to 60-80 % of its points in T scenes sent it to the
+    middle peg 15 cm below, as in the NP scenes where the rack stands on another part of
+    the table. Applied to a sample with ``probability``: a ball of radius drawn in
+    [``min_radius``, ``max_radius``] m, centred on a cloud point within ``reach`` m of the
+    target position, keeps each of its points with a probability drawn in
+    [``min_keep``, 1].
+    """
+
+    probability: float = 0.75
+    min_radius: float = 0.04
+    max_radius: float = 0.12
+    min_keep: float = 0.4
+    reach: float = 0.25
+
+    def __post_init__(self) -> None:
+        if not 0 < self.probability <= 1:
+            raise ValueError(
+                f"local thinning probability must be in (0, 1], got {self.probability}"
+            )
+        if not 0 < self.min_radius <= self.max_radius or self.reach <= 0:
+            raise ValueError("local thinning needs 0 < min_radius <= max_radius and reach > 0")
+        if not 0 <= self.min_keep <= 1:
+            raise ValueError(f"local thinning min_keep must be in [0, 1], got {self.min_keep}")
+
+    def __call__(self, xyz: np.ndarray, target: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """(N,) bool: the points of ``xyz`` (N, 3) kept, for a target position ``target`` (3,)."""
+        keep = np.ones(len(xyz), dtype=bool)
+        if rng.random() >= self.probability:
+            return keep
+        near = np.flatnonzero(np.linalg.norm(xyz - target, axis=1) <= self.reach)
+        if not len(near):
+            return keep
+        centre = xyz[rng.choice(near)]
+        radius = rng.uniform(self.min_radius, self.max_radius)
+        inside = np.linalg.norm(xyz - centre, axis=1) <= radius
+        keep[inside] = rng.random(int(inside.sum())) < rng.uniform(self.min_keep, 1.0)
+        return keep

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from riemann.data.augment import ColorAugmentation, PoseAugmentation, TargetMotion
+from riemann.data.augment import ColorAugmentation, LocalThinning, PoseAugmentation, TargetMotion
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
 from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud, sample_indices
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
@@ -49,7 +49,9 @@ class DemoDataset(Dataset):
     sampling: this is the augmentation that matters for geometry, colour the other. A
     ``pose`` augmentation (the non-equivariant baseline) also moves each sample by a random
     rigid motion: cloud, target pose and direction together; a ``target`` motion turns the
-    target object's points and the target pose alone (:class:`TargetMotion`).
+    target object's points and the target pose alone (:class:`TargetMotion`); ``thinning``
+    drops random points near the target before the spacing and the budget
+    (:class:`LocalThinning`).
     """
 
     def __init__(
@@ -59,12 +61,14 @@ class DemoDataset(Dataset):
         augment: ColorAugmentation | None,
         pose: PoseAugmentation | None = None,
         target: TargetMotion | None = None,
+        thinning: LocalThinning | None = None,
     ):
         self.preprocess = preprocess
         if augment is not None:
             preprocess = replace(preprocess, spacing=None, max_points=None)
         self.samples = [_preprocessed(d, preprocess) for d in demos]
         self.augment, self.pose_augmentation, self.target_motion = augment, pose, target
+        self.thinning = thinning
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -78,6 +82,9 @@ class DemoDataset(Dataset):
         if rng is not None:
             if self.target_motion is not None:
                 xyz, pose = self.target_motion(xyz, mask, pose, rng)
+            if self.thinning is not None:
+                kept = self.thinning(xyz, pose[:3, 3], rng)
+                xyz, rgb, mask = xyz[kept], rgb[kept], None if mask is None else mask[kept]
             keep = sample_indices(xyz, self.preprocess, rng)
             xyz, rgb, mask = xyz[keep], rgb[keep], None if mask is None else mask[keep]
             rgb = self.augment(rgb, rng, mask)
@@ -118,8 +125,10 @@ class RiEMannDataModule(L.LightningDataModule):
     ``augment`` turns the colour augmentation on, ``color_augmentation`` sets it (None:
     :class:`~riemann.data.augment.ColorAugmentation`'s defaults); with ``augment``,
     ``pose_augmentation`` also moves every training sample by a random rigid motion (the
-    baseline's recipe; None, the default, leaves poses as demonstrated) and
-    ``target_motion`` turns the target object alone (:class:`~riemann.data.augment.TargetMotion`).
+    baseline's recipe; None, the default, leaves poses as demonstrated),
+    ``target_motion`` turns the target object alone (:class:`~riemann.data.augment.TargetMotion`)
+    and ``local_thinning`` drops points near the target
+    (:class:`~riemann.data.augment.LocalThinning`).
     """
 
     def __init__(
@@ -138,6 +147,7 @@ class RiEMannDataModule(L.LightningDataModule):
         color_augmentation: ColorAugmentation | None = None,
         pose_augmentation: PoseAugmentation | None = None,
         target_motion: TargetMotion | None = None,
+        local_thinning: LocalThinning | None = None,
         synthetic_episodes: int = 0,
         simulated_episodes: int = 0,
         preprocess: dict[str, Any] | None = None,
@@ -146,12 +156,18 @@ class RiEMannDataModule(L.LightningDataModule):
         if not 0 <= val_fraction < 1:
             raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
         self.color_augmentation, self.pose_augmentation = color_augmentation, pose_augmentation
-        self.target_motion = target_motion
-        augmentations = ["color_augmentation", "pose_augmentation", "target_motion"]
+        self.target_motion, self.local_thinning = target_motion, local_thinning
+        augmentations = [
+            "color_augmentation",
+            "pose_augmentation",
+            "target_motion",
+            "local_thinning",
+        ]
         self.save_hyperparameters(ignore=augmentations)
         self.hparams["color_augmentation"] = asdict(color_augmentation or ColorAugmentation())
         self.hparams["pose_augmentation"] = pose_augmentation and asdict(pose_augmentation)
         self.hparams["target_motion"] = target_motion and asdict(target_motion)
+        self.hparams["local_thinning"] = local_thinning and asdict(local_thinning)
         self.preprocess = PreprocessConfig(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in (preprocess or {}).items()}
         )
@@ -212,7 +228,8 @@ class RiEMannDataModule(L.LightningDataModule):
         self.train_files = train_files
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
         pose = self.pose_augmentation if h.augment else None
-        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose, target)
+        thinning = self.local_thinning if h.augment else None
+        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose, target, thinning)
         self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
 
     def train_dataloader(self) -> DataLoader:
