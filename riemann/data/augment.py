@@ -161,10 +161,10 @@ class LocalThinning:
     [``min_keep``, 1].
     """
 
-    probability: float = 0.75
+    probability: float = 1.0
     min_radius: float = 0.04
-    max_radius: float = 0.12
-    min_keep: float = 0.4
+    max_radius: float = 0.15
+    min_keep: float = 0.2
     reach: float = 0.25
 
     def __post_init__(self) -> None:
