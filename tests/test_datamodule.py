@@ -147,7 +147,7 @@ def test_local_thinning_drops_points_from_one_ball_near_the_target_and_keeps_the
     assert far(xyz, np.array([5.0, 5.0, 5.0]), rng).all()  # no point within reach
 
 
-def test_local_thinning_in_the_dataset_keeps_the_label_and_the_mask_with_the_points():
+def test_local_thinning_in_the_dataset_keeps_the_label_and_only_stored_points():
     demo = _masked_demo()
     no_colour = ColorAugmentation(jitter_std=0, drop_fraction=0, hsv_probability=0)
     config = PreprocessConfig(crop_side=None)  # no budget: the points keep their order

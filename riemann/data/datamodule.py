@@ -82,10 +82,10 @@ class DemoDataset(Dataset):
         if rng is not None:
             if self.target_motion is not None:
                 xyz, pose = self.target_motion(xyz, mask, pose, rng)
+            keep = np.arange(len(xyz))
             if self.thinning is not None:
-                kept = self.thinning(xyz, pose[:3, 3], rng)
-                xyz, rgb, mask = xyz[kept], rgb[kept], None if mask is None else mask[kept]
-            keep = sample_indices(xyz, self.preprocess, rng)
+                keep = np.flatnonzero(self.thinning(xyz, pose[:3, 3], rng))
+            keep = keep[sample_indices(xyz[keep], self.preprocess, rng)]
             xyz, rgb, mask = xyz[keep], rgb[keep], None if mask is None else mask[keep]
             rgb = self.augment(rgb, rng, mask)
             if self.pose_augmentation is not None:
