@@ -143,6 +143,9 @@ def main(argv: list[str] | None = None) -> dict:
     physics.add_argument("--episodes", type=int, default=20, help="per setting")
     physics.add_argument("--seed", type=int, default=TEST_SEED_START, help="first test seed")
     physics.add_argument("--figures", help="folder for one figure per setting")
+    physics.add_argument(
+        "--turns", type=int, default=1, help="turns of the scene each prediction averages"
+    )
     offline = parser.add_argument_group("on demonstration files")
     offline.add_argument("--checkpoint", help="a training checkpoint (.ckpt)")
     offline.add_argument("--demos", nargs="+", help="folders of demo files")
@@ -166,6 +169,7 @@ def main(argv: list[str] | None = None) -> dict:
                 args.seed,
                 args.out,
                 figures=args.figures,
+                turns=args.turns,
             )
         except ValueError as e:  # bad checkpoint, stage or seeds: nothing was written
             print(f"error: {e}", file=sys.stderr)

@@ -1,4 +1,5 @@
-"""``python -m riemann.predict --checkpoint CKPT --cloud FILE [--out pose.json]``: one pose.
+"""``python -m riemann.predict --checkpoint CKPT --cloud FILE [--out pose.json] [--turns K]``:
+one pose.
 
 ``FILE`` is a scene in the world frame: ``.npz`` (``xyz``, ``rgb``), ``.ply``, ``.pcd`` or
 an RGB-D capture description ``.json`` (:mod:`riemann.data.clouds`). Prints and writes
@@ -35,13 +36,14 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--checkpoint", type=Path, required=True)
     ap.add_argument("--cloud", type=Path, required=True)
     ap.add_argument("--out", type=Path, help="also write the JSON here")
+    ap.add_argument("--turns", type=int, default=1, help="turns of the scene to average")
     args = ap.parse_args(argv)
     from riemann.policy import load_policy
 
     xyz, rgb = read_cloud(args.cloud)
     policy = load_policy(args.checkpoint)
     t0 = time.perf_counter()
-    result = prediction_json(policy.predict(xyz, rgb), time.perf_counter() - t0)
+    result = prediction_json(policy.predict(xyz, rgb, args.turns), time.perf_counter() - t0)
     print(json.dumps(result, indent=2))
     if args.out is not None:
         write_json(args.out, result)

@@ -57,6 +57,7 @@ class TaskPreset:
     settings: tuple[str, ...] = SETTINGS
     episodes: int = 20
     seed: int = TEST_SEED_START
+    turns: int = 1  # of the scene, averaged in every prediction (ScenePolicy.predict)
 
     policy: str = POLICY
 
@@ -86,6 +87,7 @@ class TaskPreset:
             settings=tuple(evaluation.get("settings", SETTINGS)),
             episodes=int(evaluation.get("episodes", 20)),
             seed=int(evaluation.get("seed", TEST_SEED_START)),
+            turns=int(evaluation.get("turns", 1)),
         )
 
     def fit_args(self, stage: str, data: Path) -> list[str]:
@@ -205,6 +207,7 @@ def reproduce_task(
         preset.seed,
         out=results / "eval" / preset.task,
         figures=results / "figures" / preset.task,
+        turns=preset.turns,
     )
     report["training"] = training
     return report
@@ -254,6 +257,7 @@ def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str,
         "policy",
         "stage",
         "recipe",
+        "turns averaged",
         "predict median s (ours, CPU)",
         "paper predict s (A40)",
         "training peak RSS GB (ours)",
@@ -312,6 +316,7 @@ def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str,
                     policy,
                     stage,
                     _recipe_name(train),
+                    rep.get("turns", 1),
                     f"{sorted(predict)[len(predict) // 2]:.3f}" if predict else "-",
                     f"{paper.PREDICT_SECONDS:.2f}",
                     f"{train['peak_rss_gb']:.2f}" if train else "-",
@@ -355,7 +360,10 @@ TABLE_TITLES = {
     "table1_success": "Table 1: success rate in physics (every stage by the policy)",
     "table1b_stage_success": "Table 1b: each stage's successes over the episodes that reached it",
     "table2_geodesic": "Table 2: SE(3) geodesic distance to the expert's target, per stage",
-    "table3_cost": "Table 3: cost (predict time on this 2-core CPU, training memory)",
+    "table3_cost": (
+        "Table 3: cost (predict time on this 2-core CPU, over the turns of the scene a "
+        "stage's first prediction averages; training memory)"
+    ),
 }
 
 

@@ -27,6 +27,7 @@ from tqdm import tqdm
 from riemann.files import write_json, write_text
 from riemann.metrics import count_failures, summary, wilson_interval
 from riemann.policy import ScenePolicy, policy_from_checkpoint
+from riemann.policy.turns import scene_turns
 from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
 from riemann.sim.runner import (
     Action,
@@ -100,17 +101,21 @@ class NetworkPolicy:
     """Trained networks in the stages they were given for, ``fallback`` in the others.
 
     A network that predicts a direction acts in closed loop: its direction is re-predicted
-    from every fresh observation. ``predict_s`` collects the time of every prediction, per
-    stage.
+    from every fresh observation. A stage's first prediction averages ``turns`` turns of
+    the scene (:meth:`ScenePolicy.predict`); the closed loop's re-predictions take the
+    scene as observed, so that the loop keeps the camera's pace. ``predict_s`` collects
+    the time of every prediction, per stage.
     """
 
-    def __init__(self, networks: dict[str, ScenePolicy], fallback: Policy | None = None):
-        self.networks, self.fallback = networks, fallback
+    def __init__(
+        self, networks: dict[str, ScenePolicy], fallback: Policy | None = None, turns: int = 1
+    ):
+        self.networks, self.fallback, self.turns = networks, fallback, turns
         self.predict_s: dict[str, list[float]] = {stage: [] for stage in networks}
 
-    def _predict(self, stage: str, xyz: np.ndarray, rgb: np.ndarray) -> dict:
+    def _predict(self, stage: str, xyz: np.ndarray, rgb: np.ndarray, turns: int = 1) -> dict:
         t0 = time.perf_counter()
-        out = self.networks[stage].predict(xyz, rgb)
+        out = self.networks[stage].predict(xyz, rgb, turns)
         self.predict_s[stage].append(time.perf_counter() - t0)
         return out
 
@@ -119,7 +124,7 @@ class NetworkPolicy:
             if self.fallback is None:
                 raise ValueError(f"no network for stage {stage!r} and no fallback policy")
             return self.fallback.act(stage, observation)
-        out = self._predict(stage, observation.xyz, observation.rgb)
+        out = self._predict(stage, observation.xyz, observation.rgb, self.turns)
         if out["direction"] is None:
             return Action(out["pose"])
 
@@ -150,13 +155,15 @@ def check_test_seeds(seeds: Iterable[int], networks: dict[str, StageNetwork]) ->
 
 
 def _fingerprint(
-    task: str, networks: dict[str, StageNetwork], n_points: int, env_options: dict
+    task: str, networks: dict[str, StageNetwork], n_points: int, env_options: dict, turns: int
 ) -> str:
     # The task's version too: a changed benchmark (its success rule, its expert) reruns.
     parts = [f"{task}@{TASK_CLASSES[task].version}", str(n_points)]
     parts += [f"{s}={n.fingerprint}" for s, n in sorted(networks.items())]
     if env_options:  # absent for the plain evaluation, so its old logs still resume
         parts.append(json.dumps(env_options, sort_keys=True))
+    if turns != 1:  # likewise
+        parts.append(f"turns={turns}")
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 
@@ -195,6 +202,7 @@ def evaluate_in_physics(
     n_points: int = 8192,
     figures: str | Path | None = None,
     env_options: dict | None = None,
+    turns: int = 1,
 ) -> dict:
     """Run ``episodes`` test episodes (seeds ``seed ..``) of every setting with the networks
     acting in their stages and the expert in the others; returns the report.
@@ -203,6 +211,7 @@ def evaluate_in_physics(
     the report to ``out/evaluation.{json,csv,md}``. With ``figures``, the first episode of
     each setting is drawn (``figures/<task>_<setting>.png``). ``env_options`` go to
     :func:`riemann.sim.make` (e.g. ``{"instance": "flat"}``, a paper Table 6 mug).
+    Every prediction averages ``turns`` turns of the scene (:meth:`ScenePolicy.predict`).
     """
     settings = list(settings)
     for s in settings:
@@ -213,8 +222,9 @@ def evaluate_in_physics(
     networks = load_stage_networks(task, checkpoints)
     seeds = range(seed, seed + episodes)
     check_test_seeds(seeds, networks)
+    scene_turns(turns)  # a bad count fails here, before any episode runs
     env_options = dict(env_options or {})
-    fingerprint = _fingerprint(task, networks, n_points, env_options)
+    fingerprint = _fingerprint(task, networks, n_points, env_options, turns)
     log = None if out is None else Path(out) / "episodes.jsonl"
     done = {}
     if log is not None:
@@ -226,7 +236,7 @@ def evaluate_in_physics(
     for setting, k in tqdm(todo, desc=f"evaluate {task}", unit="episode"):
         t0 = time.perf_counter()
         env = make(task, setting, k, n_points=n_points, **env_options)
-        policy = NetworkPolicy(policies, fallback=Expert(env))
+        policy = NetworkPolicy(policies, fallback=Expert(env), turns=turns)
         figure = None
         if figures is not None and k == seeds[0]:
             figure = Path(figures) / f"{task}_{setting}.png"
@@ -250,6 +260,7 @@ def evaluate_in_physics(
         first_seed=seed,
         n_points=n_points,
         env_options=env_options,
+        turns=turns,
         wall_s=sum(records[(s, k)]["wall_s"] for s in settings for k in seeds),
     )
     if out is not None:

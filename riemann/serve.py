@@ -35,14 +35,17 @@ class Cloud(BaseModel):
     rgb: list[list[float]] | None = Field(None, description="(N, 3) colours, [0, 1] or 0-255")
 
 
-def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8) -> FastAPI:
-    """The FastAPI application serving one policy per stage."""
+def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8, turns: int = 1) -> FastAPI:
+    """The FastAPI application serving one policy per stage, each prediction averaged
+    over ``turns`` turns of the scene (:meth:`ScenePolicy.predict`)."""
     from riemann.data.clouds import checked_cloud
     from riemann.policy import load_policy
+    from riemann.policy.turns import scene_turns
     from riemann.predict import prediction_json
 
     if not checkpoints:
         raise ValueError("serve: give at least one STAGE=CKPT")
+    scene_turns(turns)  # a bad count fails at start, not on the first request
     policies = {stage: load_policy(path) for stage, path in checkpoints.items()}
     locks = {stage: threading.Lock() for stage in policies}
     slots = {stage: threading.BoundedSemaphore(queue_limit + 1) for stage in policies}
@@ -71,7 +74,7 @@ def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8) -> Fast
             with locks[stage]:
                 t0 = time.perf_counter()
                 try:
-                    out = policies[stage].predict(xyz, rgb)
+                    out = policies[stage].predict(xyz, rgb, turns)
                 except ValueError as e:  # the policy's own checks: range, too few points
                     raise HTTPException(422, str(e)) from e
                 return prediction_json(out, time.perf_counter() - t0)
@@ -93,8 +96,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=8000)
     ap.add_argument("--queue-limit", type=int, default=8, help="requests waiting per model")
+    ap.add_argument("--turns", type=int, default=1, help="turns of the scene to average")
     args = ap.parse_args(argv)
-    app = create_app(parse_checkpoints(args.checkpoints), args.queue_limit)
+    app = create_app(parse_checkpoints(args.checkpoints), args.queue_limit, args.turns)
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
 
 

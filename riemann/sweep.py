@@ -317,8 +317,9 @@ def physics_sweep(
 ) -> Sweep:
     """A sweep on a simulated task: every stage trained as ``conf/tasks/<task>.yaml`` says
     (its recipe, its demos), with the cell's model ``overrides`` and ``fit_args``; the
-    checkpoints evaluated in physics on ``settings``. ``train=False`` evaluates the
-    shipped checkpoints (``results/checkpoints/<task>/``) instead."""
+    checkpoints evaluated in physics on ``settings`` (with the preset's turns).
+    ``train=False`` evaluates the shipped checkpoints (``results/checkpoints/<task>/``)
+    instead."""
     from riemann.reproduce import TaskPreset, shipped_checkpoint
 
     preset = TaskPreset.load(task)
@@ -347,6 +348,7 @@ def physics_sweep(
             preset.seed,
             out=trial_dir / "eval",
             env_options=env_options(params),
+            turns=preset.turns,
         )
         metrics = {}
         for s, r in report["settings"].items():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -87,3 +88,18 @@ def test_backbone_fields_turn_by_wigner_d(backbone, max_degree, generator):
             with float64_default():  # e3nn builds Wigner-D from default-dtype generators
                 D = irreps_out.D_from_matrix(T[:3, :3])
             assert torch.allclose(net(apply(T, xyz), feats), base @ D.T, atol=1e-9)
+
+
+def test_predict_over_turns_of_an_exactly_equivariant_policy_changes_nothing(generator):
+    """Every point kept (no budget), the float64 policy is exactly equivariant, so the
+    turned scenes' predictions, turned back, all agree with the scene's own: a wrong
+    turn-back (a transpose, the centre) would scatter them."""
+    overrides = {"direction": True, "anchor": True, "preprocess": {"max_points": None}}
+    with float64_default():
+        policy = RiEMannPolicy.from_yaml("conf/model/cpu.yaml", overrides).double().eval()
+    xyz, rgb = (a.numpy() for a in scene(160, generator))
+    xyz += [0.4, -0.2, 0.1]  # turns are about the cloud's centre, not the origin
+    one = policy.predict(xyz, rgb)
+    turned = policy.predict(xyz, rgb, turns=4)
+    for key in ("pose", "direction", "saliency_point"):
+        np.testing.assert_allclose(turned[key], one[key], atol=1e-8, err_msg=key)

@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
 import torch
 
 from riemann import evaluate
 from riemann.module import RiEMannModule, _plain
-from riemann.rollout import CheckpointError, evaluate_in_physics, load_stage_networks
+from riemann.rollout import (
+    CheckpointError,
+    NetworkPolicy,
+    evaluate_in_physics,
+    load_stage_networks,
+)
 from riemann.sim import TEST_SEED_START
 
 TINY = {
@@ -87,15 +94,49 @@ def test_cli_answers_bad_input_with_a_message_and_status_2(tmp_path, capsys):
         evaluate.parse_checkpoints(["pick.ckpt"])
 
 
-def test_a_new_version_of_the_task_does_not_resume_the_old_episodes(monkeypatch, pick_checkpoint):
+def test_a_new_version_of_the_task_or_other_turns_do_not_resume_the_old_episodes(
+    monkeypatch, pick_checkpoint
+):
     from riemann.rollout import _fingerprint
     from riemann.sim.tasks import TASK_CLASSES
 
     networks = load_stage_networks("mug_on_rack", {"pick": pick_checkpoint})
-    before = _fingerprint("mug_on_rack", networks, 8192, {})
+    before = _fingerprint("mug_on_rack", networks, 8192, {}, 1)
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, 8) != before
     mug = TASK_CLASSES["mug_on_rack"]
     monkeypatch.setattr(mug, "version", mug.version + 1)
-    assert _fingerprint("mug_on_rack", networks, 8192, {}) != before
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1) != before
+
+
+class CountingTurns:
+    """A stand-in network that records the turns of each prediction."""
+
+    def __init__(self, direction):
+        self.direction, self.turns = direction, []
+
+    def predict(self, xyz, rgb, turns=1):
+        self.turns.append(turns)
+        return {"pose": np.eye(4), "direction": self.direction, "saliency_point": np.zeros(3)}
+
+
+def test_a_stage_averages_its_first_prediction_and_the_closed_loop_rereads_one_turn():
+    turner, placer = CountingTurns(np.array([0.0, 0.0, 1.0])), CountingTurns(None)
+    policy = NetworkPolicy({"turn": turner, "place": placer}, turns=8)
+    observation = SimpleNamespace(xyz=np.zeros((5, 3)), rgb=np.zeros((5, 3)))
+    policy.act("place", observation)
+    action = policy.act("turn", observation)
+    action.direction(observation.xyz, observation.rgb)
+    action.direction(observation.xyz, observation.rgb)
+    assert placer.turns == [8] and turner.turns == [8, 1, 1]
+    assert [len(v) for v in policy.predict_s.values()] == [3, 1]
+
+
+def test_a_bad_turn_count_is_refused_before_any_episode(tmp_path, pick_checkpoint):
+    with pytest.raises(ValueError, match="turns must be at least 1"):
+        evaluate_in_physics(
+            "mug_on_rack", {"pick": pick_checkpoint}, ["T"], 1, out=tmp_path / "e", turns=0
+        )
+    assert not (tmp_path / "e").exists()
 
 
 def test_evaluation_writes_its_report_and_resumes(tmp_path, pick_checkpoint):

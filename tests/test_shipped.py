@@ -72,13 +72,14 @@ def test_a_shipped_checkpoint_acts_in_physics(tmp_path):
     assert pick["geodesic"]["mean"] < PICK_GEODESIC_LIMIT
 
 
-def run_public_api(task: str, setting: str, seed: int) -> bool:
-    """One episode with nothing but RiEMannPolicy.load, riemann.sim.make and execute."""
+def run_public_api(task: str, setting: str, seed: int, turns: int) -> bool:
+    """One episode with nothing but RiEMannPolicy.load, riemann.sim.make and execute, each
+    stage's first prediction averaged over ``turns`` turns of the scene."""
     policies = {s: RiEMannPolicy.load(shipped(task, s)) for s in STAGES[task]}
     env = make(task, setting, seed)
     for stage in env.stages:
         policy = policies[stage]
-        out = policy.predict(*env.observe())
+        out = policy.predict(*env.observe(), turns=turns)
         direction = out["direction"]
         if stage == "turn":
 
@@ -95,9 +96,12 @@ def run_public_api(task: str, setting: str, seed: int) -> bool:
 def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task, tmp_path):
     table = json.loads((RESULTS / "eval" / task / "evaluation.json").read_text())["settings"]["T"]
     seeds = range(UNSEEN_SEED, UNSEEN_SEED + 20)
-    api = [run_public_api(task, "T", k) for k in seeds]
+    turns = TaskPreset.load(task).turns  # as the table was made
+    api = [run_public_api(task, "T", k, turns) for k in seeds]
     checkpoints = {s: shipped(task, s) for s in STAGES[task]}
-    evaluate_in_physics(task, checkpoints, ["T"], len(seeds), seed=seeds[0], out=tmp_path)
+    evaluate_in_physics(
+        task, checkpoints, ["T"], len(seeds), seed=seeds[0], out=tmp_path, turns=turns
+    )
     logged = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     evaluation = [e["success"] for e in sorted(logged, key=lambda e: e["seed"])]
     # The API and the evaluation are one policy in one deterministic simulator: the same

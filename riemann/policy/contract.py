@@ -5,7 +5,7 @@ A policy is a :class:`torch.nn.Module` with a ``config`` (whose ``preprocess`` s
 says how a raw scene is cropped, voxelised and sampled), a ``forward`` on clouds that
 returns translation, rotation, pose, direction and its heat map's point, and:
 
-- ``predict(xyz, rgb)`` on one raw numpy scene (here, shared);
+- ``predict(xyz, rgb, turns)`` on one raw numpy scene (here, shared);
 - ``training_loss``, ``calibrate`` and ``parameter_groups`` for
   :class:`riemann.module.RiEMannModule` (declared here, given by each policy);
 - ``from_checkpoint(ckpt, source)`` and class attributes ``name`` (the ``policy`` key of
@@ -15,6 +15,7 @@ returns translation, rotation, pose, direction and its heat map's point, and:
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -22,8 +23,9 @@ import torch
 from torch import nn
 
 from riemann.data.batch import check_cloud
-from riemann.data.pointcloud import preprocess_cloud
+from riemann.data.pointcloud import crop_to_cube, preprocess_cloud
 from riemann.policy.config import LossConfig
+from riemann.policy.turns import average_turns, scene_turns, turn
 
 
 class ScenePolicy(nn.Module):
@@ -81,17 +83,39 @@ class ScenePolicy(nn.Module):
         )
 
     @torch.no_grad()
-    def predict(self, xyz: np.ndarray, rgb: np.ndarray) -> dict[str, np.ndarray | None]:
+    def predict(
+        self, xyz: np.ndarray, rgb: np.ndarray, turns: int = 1
+    ) -> dict[str, np.ndarray | None]:
         """Pose (4x4), direction ((3,) or None) and the heat map's point ((3,): phi's
-        saliency point for RiEMann) for one raw scene given as numpy arrays."""
+        saliency point for RiEMann) for one raw scene given as numpy arrays.
+
+        With ``turns`` > 1 the scene is also turned about its centre ``turns - 1`` times
+        (fixed turns), each turn predicted in one batch and turned back, and the largest
+        agreeing set averaged (:mod:`riemann.policy.turns`): steadier, and slower by
+        about that factor.
+        """
         check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
-        xyz, rgb = self.preprocess(xyz, rgb)
+        xyz = np.asarray(xyz, dtype=np.float64)
+        rgb = np.asarray(rgb, dtype=np.float64)
+        config = self.config.preprocess
+        if turns > 1 and config.crop_side is not None:  # the crop is a world-frame box
+            xyz, rgb = crop_to_cube(xyz, rgb, config.crop_center, config.crop_side)
+            config = replace(config, crop_side=None)
+        rotations = scene_turns(turns)
+        centre = xyz.mean(0)
+        clouds = [preprocess_cloud(turn(xyz, R, centre), rgb, config) for R in rotations]
         param = next(self.parameters())
         to = dict(dtype=param.dtype, device=param.device)
-        out = self([torch.as_tensor(xyz, **to)], [torch.as_tensor(rgb, **to)])
-        direction = None if out.direction is None else out.direction[0].cpu().double().numpy()
-        return {
-            "pose": out.pose[0].cpu().double().numpy(),
-            "direction": direction,
-            "saliency_point": out.saliency_point[0].cpu().double().numpy(),
+        out = self(
+            [torch.as_tensor(c[0], **to) for c in clouds],
+            [torch.as_tensor(c[1], **to) for c in clouds],
+        )
+        numpy = {
+            key: None if value is None else value.cpu().double().numpy()
+            for key, value in (
+                ("pose", out.pose),
+                ("direction", out.direction),
+                ("saliency_point", out.saliency_point),
+            )
         }
+        return average_turns(rotations, centre, **numpy)
