@@ -105,6 +105,7 @@ class HeldOutSummary(L.Callback):
             lines.append(f"held-out {setting}: {summary_line(evaluate_demos(policy, directory))}")
         lines.append(
             "evaluate it in physics: python -m riemann.evaluate --task "
-            f"{h.task} --checkpoints {h.stage}={ckpt} --settings T NI NP DO ALL --episodes 20"
+            f"{h.task} --checkpoints {h.stage}={ckpt} --settings T NI NP DO ALL --episodes 20 "
+            "--turns 8"
         )
         print("\n".join(lines))

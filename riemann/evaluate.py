@@ -3,10 +3,12 @@
 In physics (paper Tables 1-2)::
 
     python -m riemann.evaluate --task mug_on_rack --checkpoints pick=P.ckpt place=Q.ckpt \
-        --settings T NI NP DO ALL --episodes 20 --seed 100000 --out results/eval/mug_on_rack
+        --settings T NI NP DO ALL --episodes 20 --seed 100000 --turns 8 \
+        --out results/eval/mug_on_rack
 
 runs each test episode with the policy acting in every stage it has a checkpoint for (the
-expert in the others) and writes success with Wilson intervals, per-stage geodesic errors,
+expert in the others; ``--turns 8``, as the tables: each stage's first prediction averaged
+over 8 turns of the scene) and writes success with Wilson intervals, per-stage geodesic errors,
 failure reasons and predict times (:mod:`riemann.rollout`); a rerun resumes.
 
 Offline, on demonstration files::
