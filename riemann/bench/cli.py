@@ -66,6 +66,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args.fps = [(8192, 1024), (49152, 8192)] if full else [(2048, 256)]
     args.train_batch = 4
     args.memory = full
+    args.turns = [1, 2, 4, 8] if full else [1, 2]
+    args.turn_tasks = ["mug_on_rack", "plane_on_shelf", "turn_faucet"] if full else ["mug_on_rack"]
     if args.quick:
         args.repeats, args.budget = min(args.repeats, 2), min(args.budget, 10.0)
     default = (

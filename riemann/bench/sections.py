@@ -412,6 +412,40 @@ def bench_allocator(report: Report, args) -> None:
     report.table(["default", "keep_freed_memory"], [cells])
 
 
+def bench_turns(report: Report, args) -> None:
+    """``predict`` of the shipped stage policies by the turns of the scene it averages
+    (:mod:`riemann.policy.turns`), runs interleaved; the tables use 8."""
+    from riemann.reproduce import shipped_checkpoint
+    from riemann.sim import STAGES
+
+    report.add(
+        f"## Test-time turns: `predict(xyz, rgb, turns)` of the shipped policies on a raw "
+        f"{args.scene_points}-point scene (ms, runs interleaved; ratio to one turn)",
+        "",
+    )
+    xyz, rgb, _ = scene(args.scene_points, spacing=None)
+    counts = args.turns
+    rows = []
+    for task in args.turn_tasks:
+        for stage in STAGES[task]:
+            policy = RiEMannPolicy.load(shipped_checkpoint(task, stage))
+            t = interleaved(
+                {k: lambda k=k, p=policy: p.predict(xyz, rgb, k) for k in counts}, args.repeats
+            )
+            rows.append(
+                [f"{task} {stage}", *(t[k].text() for k in counts)]
+                + [ratio(t[k], t[counts[0]]) for k in counts[1:]]
+            )
+    report.table(
+        [
+            "stage",
+            *(f"{k} turn{'s' * (k > 1)}" for k in counts),
+            *(f"{k}/{counts[0]}" for k in counts[1:]),
+        ],
+        rows,
+    )
+
+
 SECTIONS = {
     "layer": bench_layer,
     "policy": bench_policy,
@@ -422,4 +456,5 @@ SECTIONS = {
     "compile": bench_compile,
     "fused": bench_fused,
     "chunks": bench_chunks,
+    "turns": bench_turns,
 }
