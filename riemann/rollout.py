@@ -211,7 +211,8 @@ def evaluate_in_physics(
     the report to ``out/evaluation.{json,csv,md}``. With ``figures``, the first episode of
     each setting is drawn (``figures/<task>_<setting>.png``). ``env_options`` go to
     :func:`riemann.sim.make` (e.g. ``{"instance": "flat"}``, a paper Table 6 mug).
-    Every prediction averages ``turns`` turns of the scene (:meth:`ScenePolicy.predict`).
+    Each stage's first prediction averages ``turns`` turns of the scene
+    (:class:`NetworkPolicy`).
     """
     settings = list(settings)
     for s in settings:
