@@ -314,12 +314,13 @@ def physics_sweep(
     data: Path = Path("data"),
     train: bool = True,
     description: str = "",
+    turns: Callable[[Params], int] | None = None,
 ) -> Sweep:
     """A sweep on a simulated task: every stage trained as ``conf/tasks/<task>.yaml`` says
     (its recipe, its demos), with the cell's model ``overrides`` and ``fit_args``; the
-    checkpoints evaluated in physics on ``settings`` (with the preset's turns).
-    ``train=False`` evaluates the shipped checkpoints (``results/checkpoints/<task>/``)
-    instead."""
+    checkpoints evaluated in physics on ``settings`` with the cell's ``turns`` of the
+    scene (by default the preset's). ``train=False`` evaluates the shipped checkpoints
+    (``results/checkpoints/<task>/``) instead."""
     from riemann.reproduce import TaskPreset, shipped_checkpoint
 
     preset = TaskPreset.load(task)
@@ -348,7 +349,7 @@ def physics_sweep(
             preset.seed,
             out=trial_dir / "eval",
             env_options=env_options(params),
-            turns=preset.turns,
+            turns=preset.turns if turns is None else turns(params),
         )
         metrics = {}
         for s, r in report["settings"].items():

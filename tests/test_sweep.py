@@ -111,3 +111,32 @@ def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrid
     # The recipes' own (sim_anchor.yaml, then deep_phi.yaml's phi of 4 layers of 10 cm).
     assert overrides["anchor"] is True and overrides["saliency"]["layers"] == 4
     assert (overrides["r1"], overrides["r2"]) == (0.12, 0.02), "and the cell's"
+
+
+def test_a_turns_cell_evaluates_the_shipped_policy_with_its_turns(monkeypatch, tmp_path):
+    import riemann.rollout
+
+    sys.path.insert(0, str(ROOT / "sweeps"))
+    import turns
+
+    class Args:
+        episodes = 2
+
+    seen = {}
+
+    def fake_evaluation(task, checkpoints, settings, episodes, seed, **kw):
+        seen.update(task=task, settings=settings, turns=kw["turns"], stages=set(checkpoints))
+        return {"settings": {s: {"success_rate": 0.5, "stages": {}} for s in settings}}
+
+    monkeypatch.setattr(riemann.rollout, "evaluate_in_physics", fake_evaluation)
+    sweep = turns.full(Args())
+    assert [c["turns"] for c in sweep.cells()] == [1, 2, 4, 8]
+    assert sweep.train({"turns": 4}) == {}  # the shipped checkpoints, nothing trained
+    metrics = sweep.evaluate({"turns": 4}, {"pick": "p", "place": "q"}, tmp_path)
+    assert metrics == {"success_T": 0.5, "success_NP": 0.5, "success_mean": 0.5}
+    assert seen == {
+        "task": "plane_on_shelf",
+        "settings": ("T", "NP"),
+        "turns": 4,
+        "stages": {"pick", "place"},
+    }
