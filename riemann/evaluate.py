@@ -8,8 +8,8 @@ In physics (paper Tables 1-2)::
 
 runs each test episode with the policy acting in every stage it has a checkpoint for (the
 expert in the others; ``--turns 8``, as the tables: each stage's first prediction averaged
-over 8 turns of the scene) and writes success with Wilson intervals, per-stage geodesic errors,
-failure reasons and predict times (:mod:`riemann.rollout`); a rerun resumes.
+over 8 turns of the scene) and writes success with Wilson intervals, per-stage geodesic
+errors, failure reasons and predict times (:mod:`riemann.rollout`); a rerun resumes.
 
 Offline, on demonstration files::
 
@@ -146,7 +146,10 @@ def main(argv: list[str] | None = None) -> dict:
     physics.add_argument("--seed", type=int, default=TEST_SEED_START, help="first test seed")
     physics.add_argument("--figures", help="folder for one figure per setting")
     physics.add_argument(
-        "--turns", type=int, default=1, help="turns of the scene each prediction averages"
+        "--turns",
+        type=int,
+        default=1,
+        help="turns of the scene a stage's first prediction averages",
     )
     offline = parser.add_argument_group("on demonstration files")
     offline.add_argument("--checkpoint", help="a training checkpoint (.ckpt)")

@@ -57,7 +57,7 @@ class TaskPreset:
     settings: tuple[str, ...] = SETTINGS
     episodes: int = 20
     seed: int = TEST_SEED_START
-    turns: int = 1  # of the scene, averaged in every prediction (ScenePolicy.predict)
+    turns: int = 1  # of the scene, averaged in each stage's first prediction (NetworkPolicy)
 
     policy: str = POLICY
 
