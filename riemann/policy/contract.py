@@ -110,12 +110,14 @@ class ScenePolicy(nn.Module):
             [torch.as_tensor(c[0], **to) for c in clouds],
             [torch.as_tensor(c[1], **to) for c in clouds],
         )
-        numpy = {
-            key: None if value is None else value.cpu().double().numpy()
-            for key, value in (
-                ("pose", out.pose),
-                ("direction", out.direction),
-                ("saliency_point", out.saliency_point),
-            )
-        }
-        return average_turns(rotations, centre, **numpy)
+        return average_turns(
+            rotations,
+            centre,
+            pose=_numpy(out.pose),
+            saliency_point=_numpy(out.saliency_point),
+            direction=None if out.direction is None else _numpy(out.direction),
+        )
+
+
+def _numpy(t: torch.Tensor) -> np.ndarray:
+    return t.cpu().double().numpy()
