@@ -151,6 +151,14 @@ def main(argv: list[str] | None = None) -> dict:
         default=1,
         help="turns of the scene a stage's first prediction averages",
     )
+    physics.add_argument(
+        "--refine",
+        nargs="+",
+        metavar="STAGE",
+        help="the stages whose poses the checkpoint's registration template refines "
+        "(riemann.policy.registration; default: every stage whose checkpoint has one)",
+    )
+    physics.add_argument("--no-refine", action="store_true", help="refine no stage")
     offline = parser.add_argument_group("on demonstration files")
     offline.add_argument("--checkpoint", help="a training checkpoint (.ckpt)")
     offline.add_argument("--demos", nargs="+", help="folders of demo files")
@@ -175,6 +183,7 @@ def main(argv: list[str] | None = None) -> dict:
                 args.out,
                 figures=args.figures,
                 turns=args.turns,
+                refine=() if args.no_refine else args.refine,
             )
         except ValueError as e:  # bad checkpoint, stage or seeds: nothing was written
             print(f"error: {e}", file=sys.stderr)

@@ -29,6 +29,17 @@ def prediction_json(prediction: dict, seconds: float) -> dict:
     }
 
 
+def add_refine_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--no-refine``: keep the networks' poses (``args.refine`` False); by default a
+    checkpoint's registration template refines them (:mod:`riemann.policy.registration`)."""
+    parser.add_argument(
+        "--no-refine",
+        dest="refine",
+        action="store_false",
+        help="keep the network's pose: no registration onto the training demos",
+    )
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(
         prog="python -m riemann.predict", description=__doc__.split("\n\n")[0]
@@ -37,13 +48,16 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--cloud", type=Path, required=True)
     ap.add_argument("--out", type=Path, help="also write the JSON here")
     ap.add_argument("--turns", type=int, default=1, help="turns of the scene to average")
+    add_refine_argument(ap)
     args = ap.parse_args(argv)
     from riemann.policy import load_policy
 
     xyz, rgb = read_cloud(args.cloud)
     policy = load_policy(args.checkpoint)
     t0 = time.perf_counter()
-    result = prediction_json(policy.predict(xyz, rgb, args.turns), time.perf_counter() - t0)
+    result = prediction_json(
+        policy.predict(xyz, rgb, args.turns, args.refine), time.perf_counter() - t0
+    )
     print(json.dumps(result, indent=2))
     if args.out is not None:
         write_json(args.out, result)

@@ -58,6 +58,7 @@ class TaskPreset:
     episodes: int = 20
     seed: int = TEST_SEED_START
     turns: int = 1  # of the scene, averaged in each stage's first prediction (NetworkPolicy)
+    refine: tuple[str, ...] | None = None  # stages refined by registration; None: every one
 
     policy: str = POLICY
 
@@ -88,6 +89,7 @@ class TaskPreset:
             episodes=int(evaluation.get("episodes", 20)),
             seed=int(evaluation.get("seed", TEST_SEED_START)),
             turns=int(evaluation.get("turns", 1)),
+            refine=None if "refine" not in evaluation else tuple(evaluation["refine"] or ()),
         )
 
     def fit_args(self, stage: str, data: Path) -> list[str]:
@@ -208,6 +210,7 @@ def reproduce_task(
         out=results / "eval" / preset.task,
         figures=results / "figures" / preset.task,
         turns=preset.turns,
+        refine=preset.refine,
     )
     report["training"] = training
     return report

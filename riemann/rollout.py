@@ -15,7 +15,7 @@ import hashlib
 import io
 import json
 import time
-from collections.abc import Iterable
+from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -103,19 +103,29 @@ class NetworkPolicy:
     A network that predicts a direction acts in closed loop: its direction is re-predicted
     from every fresh observation. A stage's first prediction averages ``turns`` turns of
     the scene (:meth:`ScenePolicy.predict`); the closed loop's re-predictions take the
-    scene as observed, so that the loop keeps the camera's pace. ``predict_s`` collects
-    the time of every prediction, per stage.
+    scene as observed, so that the loop keeps the camera's pace. In the stages of
+    ``refine`` (None: every stage), a first prediction's pose is refined by the network's
+    registration template when its checkpoint has one
+    (:mod:`riemann.policy.registration`); the re-predictions read only the direction.
+    ``predict_s`` collects the time of every prediction, per stage.
     """
 
     def __init__(
-        self, networks: dict[str, ScenePolicy], fallback: Policy | None = None, turns: int = 1
+        self,
+        networks: dict[str, ScenePolicy],
+        fallback: Policy | None = None,
+        turns: int = 1,
+        refine: Collection[str] | None = None,
     ):
-        self.networks, self.fallback, self.turns = networks, fallback, turns
+        self.networks, self.fallback = networks, fallback
+        self.turns, self.refine = turns, refine
         self.predict_s: dict[str, list[float]] = {stage: [] for stage in networks}
 
-    def _predict(self, stage: str, xyz: np.ndarray, rgb: np.ndarray, turns: int = 1) -> dict:
+    def _predict(
+        self, stage: str, xyz: np.ndarray, rgb: np.ndarray, turns: int = 1, refine: bool = False
+    ) -> dict:
         t0 = time.perf_counter()
-        out = self.networks[stage].predict(xyz, rgb, turns)
+        out = self.networks[stage].predict(xyz, rgb, turns, refine)
         self.predict_s[stage].append(time.perf_counter() - t0)
         return out
 
@@ -124,7 +134,8 @@ class NetworkPolicy:
             if self.fallback is None:
                 raise ValueError(f"no network for stage {stage!r} and no fallback policy")
             return self.fallback.act(stage, observation)
-        out = self._predict(stage, observation.xyz, observation.rgb, self.turns)
+        refine = self.refine is None or stage in self.refine
+        out = self._predict(stage, observation.xyz, observation.rgb, self.turns, refine)
         if out["direction"] is None:
             return Action(out["pose"])
 
@@ -155,7 +166,12 @@ def check_test_seeds(seeds: Iterable[int], networks: dict[str, StageNetwork]) ->
 
 
 def _fingerprint(
-    task: str, networks: dict[str, StageNetwork], n_points: int, env_options: dict, turns: int
+    task: str,
+    networks: dict[str, StageNetwork],
+    n_points: int,
+    env_options: dict,
+    turns: int,
+    refined: list[str],
 ) -> str:
     # The task's version too: a changed benchmark (its success rule, its expert) reruns.
     parts = [f"{task}@{TASK_CLASSES[task].version}", str(n_points)]
@@ -164,6 +180,8 @@ def _fingerprint(
         parts.append(json.dumps(env_options, sort_keys=True))
     if turns != 1:  # likewise
         parts.append(f"turns={turns}")
+    if refined:  # likewise (old checkpoints have no registration template)
+        parts.append(f"refine={','.join(refined)}")
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 
@@ -203,6 +221,7 @@ def evaluate_in_physics(
     figures: str | Path | None = None,
     env_options: dict | None = None,
     turns: int = 1,
+    refine: Collection[str] | None = None,
 ) -> dict:
     """Run ``episodes`` test episodes (seeds ``seed ..``) of every setting with the networks
     acting in their stages and the expert in the others; returns the report.
@@ -211,8 +230,9 @@ def evaluate_in_physics(
     the report to ``out/evaluation.{json,csv,md}``. With ``figures``, the first episode of
     each setting is drawn (``figures/<task>_<setting>.png``). ``env_options`` go to
     :func:`riemann.sim.make` (e.g. ``{"instance": "flat"}``, a paper Table 6 mug).
-    Each stage's first prediction averages ``turns`` turns of the scene
-    (:class:`NetworkPolicy`).
+    Each stage's first prediction averages ``turns`` turns of the scene and, in the stages
+    of ``refine`` (None: every stage), is refined by its checkpoint's registration
+    template (:class:`NetworkPolicy`).
     """
     settings = list(settings)
     for s in settings:
@@ -225,7 +245,15 @@ def evaluate_in_physics(
     check_test_seeds(seeds, networks)
     scene_turns(turns)  # a bad count fails here, before any episode runs
     env_options = dict(env_options or {})
-    fingerprint = _fingerprint(task, networks, n_points, env_options, turns)
+    unknown = set(refine or ()) - set(STAGES[task])
+    if unknown:
+        raise ValueError(f"refine: {task} has no stage {sorted(unknown)[0]!r}")
+    refined = sorted(
+        s
+        for s, n in networks.items()
+        if (refine is None or s in refine) and n.policy.template is not None
+    )
+    fingerprint = _fingerprint(task, networks, n_points, env_options, turns, refined)
     log = None if out is None else Path(out) / "episodes.jsonl"
     done = {}
     if log is not None:
@@ -237,7 +265,7 @@ def evaluate_in_physics(
     for setting, k in tqdm(todo, desc=f"evaluate {task}", unit="episode"):
         t0 = time.perf_counter()
         env = make(task, setting, k, n_points=n_points, **env_options)
-        policy = NetworkPolicy(policies, fallback=Expert(env), turns=turns)
+        policy = NetworkPolicy(policies, fallback=Expert(env), turns=turns, refine=refine)
         figure = None
         if figures is not None and k == seeds[0]:
             figure = Path(figures) / f"{task}_{setting}.png"
@@ -262,6 +290,7 @@ def evaluate_in_physics(
         n_points=n_points,
         env_options=env_options,
         turns=turns,
+        refined=refined,
         wall_s=sum(records[(s, k)]["wall_s"] for s in settings for k in seeds),
     )
     if out is not None:

@@ -35,9 +35,12 @@ class Cloud(BaseModel):
     rgb: list[list[float]] | None = Field(None, description="(N, 3) colours, [0, 1] or 0-255")
 
 
-def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8, turns: int = 1) -> FastAPI:
+def create_app(
+    checkpoints: dict[str, str | Path], queue_limit: int = 8, turns: int = 1, refine: bool = True
+) -> FastAPI:
     """The FastAPI application serving one policy per stage, each prediction averaged
-    over ``turns`` turns of the scene (:meth:`ScenePolicy.predict`)."""
+    over ``turns`` turns of the scene and refined by the checkpoint's registration
+    template when ``refine`` (:meth:`ScenePolicy.predict`)."""
     from riemann.data.clouds import checked_cloud
     from riemann.policy import load_policy
     from riemann.policy.turns import scene_turns
@@ -74,7 +77,7 @@ def create_app(checkpoints: dict[str, str | Path], queue_limit: int = 8, turns: 
             with locks[stage]:
                 t0 = time.perf_counter()
                 try:
-                    out = policies[stage].predict(xyz, rgb, turns)
+                    out = policies[stage].predict(xyz, rgb, turns, refine)
                 except ValueError as e:  # the policy's own checks: range, too few points
                     raise HTTPException(422, str(e)) from e
                 return prediction_json(out, time.perf_counter() - t0)
@@ -88,6 +91,7 @@ def main(argv: list[str] | None = None) -> None:
     import uvicorn
 
     from riemann.evaluate import parse_checkpoints
+    from riemann.predict import add_refine_argument
 
     ap = argparse.ArgumentParser(
         prog="python -m riemann.serve", description=__doc__.split("\n\n")[0]
@@ -97,8 +101,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--port", type=int, default=8000)
     ap.add_argument("--queue-limit", type=int, default=8, help="requests waiting per model")
     ap.add_argument("--turns", type=int, default=1, help="turns of the scene to average")
+    add_refine_argument(ap)
     args = ap.parse_args(argv)
-    app = create_app(parse_checkpoints(args.checkpoints), args.queue_limit, args.turns)
+    app = create_app(parse_checkpoints(args.checkpoints), args.queue_limit, args.turns, args.refine)
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
 
 

@@ -350,6 +350,7 @@ def physics_sweep(
             out=trial_dir / "eval",
             env_options=env_options(params),
             turns=preset.turns if turns is None else turns(params),
+            refine=preset.refine,
         )
         metrics = {}
         for s, r in report["settings"].items():

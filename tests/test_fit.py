@@ -53,6 +53,7 @@ def test_fit_writes_checkpoints_that_load_and_predict(synthetic_root, tmp_path):
     demos = torch.load(last, weights_only=True)["demos"]  # what it was trained on
     assert demos["task"] == "synthetic_mug" and demos["stage"] == "grasp_rim"
     assert len(demos["seeds"]) == len(demos["files"]) == 5  # 6 episodes, 1 held out
+    assert len(policy.template.points) > 20  # the registration template of those demos
     rng = np.random.default_rng(0)
     out = policy.predict(0.2 * rng.random((300, 3)), rng.random((300, 3)))
     assert out["pose"].shape == (4, 4) and out["direction"] is None

@@ -94,18 +94,19 @@ def test_cli_answers_bad_input_with_a_message_and_status_2(tmp_path, capsys):
         evaluate.parse_checkpoints(["pick.ckpt"])
 
 
-def test_a_new_version_of_the_task_or_other_turns_do_not_resume_the_old_episodes(
+def test_a_new_version_of_the_task_other_turns_or_no_refinement_do_not_resume_old_episodes(
     monkeypatch, pick_checkpoint
 ):
     from riemann.rollout import _fingerprint
     from riemann.sim.tasks import TASK_CLASSES
 
     networks = load_stage_networks("mug_on_rack", {"pick": pick_checkpoint})
-    before = _fingerprint("mug_on_rack", networks, 8192, {}, 1)
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, 8) != before
+    before = _fingerprint("mug_on_rack", networks, 8192, {}, 1, True)
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, 8, True) != before
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1, False) != before
     mug = TASK_CLASSES["mug_on_rack"]
     monkeypatch.setattr(mug, "version", mug.version + 1)
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1) != before
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1, True) != before
 
 
 class CountingTurns:

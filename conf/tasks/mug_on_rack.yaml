@@ -14,7 +14,13 @@ stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/si
     - conf/recipe/even_spacing.yaml
   # phi tells the top peg from the lower ones, by their shape and not their density
   place: [conf/recipe/sim_anchor.yaml, conf/recipe/deep_phi.yaml, conf/recipe/local_thinning.yaml]
-evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 20, seed: 100000, turns: 8}  # turns: each stage's first prediction averages 8 turns of the scene
+evaluation:
+  settings: [T, NI, NP, DO, ALL]
+  episodes: 20
+  seed: 100000
+  turns: 8  # each stage's first prediction averages 8 turns of the scene
+  # then registration onto the demos refines its pose (riemann/policy/registration.py)
+  refine: [pick, place]
 baselines:  # python -m riemann.reproduce --task mug_on_rack --policy NAME: same demos and seeds
   pointnet2:  # the non-equivariant PointNet++ baseline, trained with SE(3) augmentation
     pick: conf/recipe/pointnet2.yaml

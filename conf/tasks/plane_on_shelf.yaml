@@ -4,7 +4,12 @@ demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on
 stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
   pick: conf/recipe/sim_anchor.yaml  # the TCP is inside the fuselage
   place: conf/recipe/sim_anchor.yaml
-evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 50, seed: 100000, turns: 8}  # 20 left intervals 0.4 wide; turns: see mug_on_rack.yaml
+evaluation:
+  settings: [T, NI, NP, DO, ALL]
+  episodes: 50  # 20 left intervals 0.4 wide
+  seed: 100000
+  turns: 8  # turns and refine: see mug_on_rack.yaml
+  refine: [pick, place]
 baselines:  # python -m riemann.reproduce --task plane_on_shelf --policy NAME: same demos and seeds
   pointnet2:  # the non-equivariant PointNet++ baseline, trained with SE(3) augmentation
     pick: conf/recipe/pointnet2.yaml

@@ -4,7 +4,15 @@ demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on
 stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
   grasp: conf/recipe/sim_anchor.yaml  # the push pose lies beside the lever, off the cloud
   turn: [conf/recipe/sim_turn.yaml, conf/recipe/turn_phi.yaml]  # the direction, re-predicted every control step
-evaluation: {settings: [T, NI, NP, DO, ALL], episodes: 20, seed: 100000, turns: 8}  # turns: each stage's first prediction averages 8 turns of the scene
+evaluation:
+  settings: [T, NI, NP, DO, ALL]
+  episodes: 20
+  seed: 100000
+  turns: 8  # each stage's first prediction averages 8 turns of the scene
+  # Registration (riemann/policy/registration.py) refines the turn only: the lever turns on
+  # the base (its angle differs per scene), so the grasp's template mixes its angles, and
+  # refined NP grasps hit 4 of 6 in a scratch run (the same 6 episodes: 6 of 6 without).
+  refine: [turn]
 baselines:  # python -m riemann.reproduce --task turn_faucet --policy NAME: same demos and seeds
   pointnet2:  # the non-equivariant PointNet++ baseline, trained with SE(3) augmentation
     grasp: conf/recipe/pointnet2.yaml

@@ -5,7 +5,9 @@ A policy is a :class:`torch.nn.Module` with a ``config`` (whose ``preprocess`` s
 says how a raw scene is cropped, voxelised and sampled), a ``forward`` on clouds that
 returns translation, rotation, pose, direction and its heat map's point, and:
 
-- ``predict(xyz, rgb, turns)`` on one raw numpy scene (here, shared);
+- ``predict(xyz, rgb, turns, refine)`` on one raw numpy scene (here, shared), refined by
+  the checkpoint's registration template when it has one
+  (:mod:`riemann.policy.registration`);
 - ``training_loss``, ``calibrate`` and ``parameter_groups`` for
   :class:`riemann.module.RiEMannModule` (declared here, given by each policy);
 - ``from_checkpoint(ckpt, source)`` and class attributes ``name`` (the ``policy`` key of
@@ -25,6 +27,7 @@ from torch import nn
 from riemann.data.batch import check_cloud
 from riemann.data.pointcloud import crop_to_cube, preprocess_cloud
 from riemann.policy.config import LossConfig
+from riemann.policy.registration import CHECKPOINT_KEY, RegistrationTemplate
 from riemann.policy.turns import average_turns, scene_turns, turn
 
 
@@ -34,6 +37,8 @@ class ScenePolicy(nn.Module):
     name: str
     config_class: type
     teacher_forcing: bool = False
+    template: RegistrationTemplate | None = None  # set by training or the checkpoint
+    REGISTRATION_RADIUS = 0.16  # metres around the target, for a policy without r1
 
     @classmethod
     def from_checkpoint(cls, ckpt: dict[str, Any], source: str = "checkpoint") -> ScenePolicy:
@@ -48,7 +53,19 @@ class ScenePolicy(nn.Module):
         prefix = "policy."
         weights = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
         policy.load_state_dict(policy.upgrade_weights(weights))
+        if CHECKPOINT_KEY in ckpt:
+            policy.template = RegistrationTemplate.from_state(ckpt[CHECKPOINT_KEY], source)
         return policy.eval()
+
+    def registration_region(self) -> tuple[np.ndarray, float]:
+        """Centre (in the target frame) and radius of the region the registration
+        template covers: the target's origin and ``r1`` when the config has one."""
+        return np.zeros(3), float(getattr(self.config, "r1", self.REGISTRATION_RADIUS))
+
+    def build_template(self, clouds: list[np.ndarray], poses: list[np.ndarray]) -> None:
+        """The registration template of the training demos (raw clouds, target poses)."""
+        centre, radius = self.registration_region()
+        self.template = RegistrationTemplate.from_demos(clouds, poses, radius, centre)
 
     def training_loss(
         self,
@@ -84,7 +101,7 @@ class ScenePolicy(nn.Module):
 
     @torch.no_grad()
     def predict(
-        self, xyz: np.ndarray, rgb: np.ndarray, turns: int = 1
+        self, xyz: np.ndarray, rgb: np.ndarray, turns: int = 1, refine: bool = True
     ) -> dict[str, np.ndarray | None]:
         """Pose (4x4), direction ((3,) or None) and the heat map's point ((3,): phi's
         saliency point for RiEMann) for one raw scene given as numpy arrays.
@@ -92,10 +109,13 @@ class ScenePolicy(nn.Module):
         With ``turns`` > 1 the scene is also turned about its centre ``turns - 1`` times
         (fixed turns), each turn predicted in one batch and turned back, and the largest
         agreeing set averaged (:mod:`riemann.policy.turns`): steadier, and slower by
-        about that factor.
+        about that factor. With ``refine`` and a registration template, the pose is then
+        corrected by registering the scene near it onto the demonstrations'
+        (:mod:`riemann.policy.registration`); the direction and the heat map's point are
+        kept.
         """
         check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
-        xyz = np.asarray(xyz, dtype=np.float64)
+        scene = xyz = np.asarray(xyz, dtype=np.float64)
         rgb = np.asarray(rgb, dtype=np.float64)
         config = self.config.preprocess
         if turns > 1 and config.crop_side is not None:  # the crop is a world-frame box
@@ -110,13 +130,16 @@ class ScenePolicy(nn.Module):
             [torch.as_tensor(c[0], **to) for c in clouds],
             [torch.as_tensor(c[1], **to) for c in clouds],
         )
-        return average_turns(
+        prediction = average_turns(
             rotations,
             centre,
             pose=_numpy(out.pose),
             saliency_point=_numpy(out.saliency_point),
             direction=None if out.direction is None else _numpy(out.direction),
         )
+        if refine and self.template is not None:
+            prediction["pose"] = self.template.refine(scene, prediction["pose"]).pose
+        return prediction
 
 
 def _numpy(t: torch.Tensor) -> np.ndarray:

@@ -37,6 +37,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -159,6 +160,14 @@ class RiEMannPolicy(ScenePolicy):
         if self.config.anchor:  # written before the query point: the anchor nearest the target
             weights.setdefault("anchor_query", torch.zeros(3))
         return weights
+
+    def registration_region(self) -> tuple[np.ndarray, float]:
+        """With ``anchor: true`` the region is centred on the anchor (c in the gripper
+        frame), since the target itself lies off the cloud."""
+        centre, radius = super().registration_region()
+        if self.config.anchor:
+            centre = self.anchor_query.double().cpu().numpy()
+        return centre, radius
 
     def reference_point(self, xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
         """(B, 3) the true point phi and psi1 aim at for target poses ``target`` (B, 4, 4):

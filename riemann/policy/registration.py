@@ -1,0 +1,245 @@
+"""Refine a predicted pose by registering the scene near it onto the demonstrations'.
+
+The networks' poses are biased where the cameras show an object from sides the
+demonstrations never did: on tipped mugs (setting NP) the shipped pick's 8-turn average
+was 8-30 degrees off about the mug's axis, though its turns agreed within about 10
+degrees. The demonstrations, each put in the frame of its target pose, are a template of
+what the scene looks like around a correct target. Point-to-plane ICP of the observed
+points near the predicted pose, in the predicted frame, onto that template gives the
+correction; on 12 NP scenes it took the pick's D_geo from 0.07-0.49 to about 0.01 where
+the prediction was within reach (a throwaway probe; the physics tables measure it).
+
+The refined pose keeps the network's depth along its approach axis (its z): a new
+instance registers by its whole body, and a mug taller or shorter than the demos' put the
+registered rim grasp 1-3 cm above or below the rim, where the network's heat map finds
+the rim itself. On the mug (20 episodes per setting) the full correction gave NI 13 / NP
+18 / ALL 6 successes, keeping the depth 20 / 18 / 10, and the network alone 18 / 17 / 9.
+
+Both sides are taken in a target frame, so the refinement is SE(3)-equivariant like the
+network, and it needs no segmentation: the dominant plane near the target (the table) is
+dropped from both, since where the table lies against the object is what changes between
+poses. A correction larger than :data:`MAX_ANGLE_DEG` or :data:`MAX_DISTANCE`, or one
+that fits too few points, is not trusted and the prediction is kept: ICP only mends a
+prediction that is already near (a heat map on the wrong peg stays wrong).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import torch
+from scipy.spatial.transform import Rotation
+
+from riemann.data.pointcloud import voxel_downsample
+from riemann.files import atomic_write
+
+VOXEL = 0.004  # metres: both sides are thinned to this grid
+PLANE_DISTANCE = 0.008  # metres from the dominant plane that count as on it
+PLANE_SHARE = 0.25  # the plane is dropped only when it holds this share of the points
+PLANE_DRAWS = 300  # RANSAC's planes tried
+SCHEDULE = (0.03, 0.015, 0.007)  # ICP correspondence distances, coarse to fine
+MIN_FITNESS = 0.5  # share of the observed points with a template point within reach
+MAX_ANGLE_DEG = 40.0
+MAX_DISTANCE = 0.03
+CHECKPOINT_KEY = "registration_template"
+
+
+def dominant_plane(points: np.ndarray, iterations: int = PLANE_DRAWS) -> np.ndarray:
+    """(N,) bool: the points within :data:`PLANE_DISTANCE` of the plane through three of
+    them that the most points lie near (RANSAC), refitted to those points. The draws are
+    of indices from a fixed seed, so the same points give the same plane in any frame
+    (open3d's ``segment_plane`` draws in parallel threads and varies between calls)."""
+    draws = np.random.default_rng(0).integers(len(points), size=(iterations, 3))
+    a, b, c = points[draws[:, 0]], points[draws[:, 1]], points[draws[:, 2]]
+    normals = np.cross(b - a, c - a)
+    length = np.linalg.norm(normals, axis=1)
+    normals = normals / np.maximum(length, 1e-12)[:, None]
+    distance = np.abs(np.einsum("nk,dk->nd", points, normals) - np.sum(normals * a, axis=1))
+    counts = np.where(length > 1e-9, (distance < PLANE_DISTANCE).sum(0), -1)
+    inliers = points[distance[:, int(np.argmax(counts))] < PLANE_DISTANCE]
+    centre = inliers.mean(0)  # the best draw refitted to its points by least squares
+    normal = np.linalg.svd(inliers - centre, full_matrices=False)[2][-1]
+    return np.abs((points - centre) @ normal) < PLANE_DISTANCE
+
+
+def local_points(
+    xyz: np.ndarray, pose: np.ndarray, centre: np.ndarray, radius: float
+) -> np.ndarray:
+    """The points of ``xyz`` within ``radius`` of ``centre`` (in the frame of ``pose``),
+    in that frame, on a :data:`VOXEL` grid, without their dominant plane."""
+    local = (np.asarray(xyz, dtype=np.float64) - pose[:3, 3]) @ pose[:3, :3]
+    local = local[np.linalg.norm(local - centre, axis=1) < radius]
+    points = voxel_downsample(local, local, VOXEL)[0]
+    if len(points) < 3:
+        return points
+    on_plane = dominant_plane(points)
+    return points[~on_plane] if on_plane.sum() >= PLANE_SHARE * len(points) else points
+
+
+@dataclass
+class Refinement:
+    """The refined ``pose`` and what the registration found: the share of observed
+    points it fitted, the correction's angle and distance, and whether it was taken."""
+
+    pose: np.ndarray
+    fitness: float
+    angle_deg: float
+    distance: float
+    accepted: bool
+
+
+@dataclass
+class RegistrationTemplate:
+    """The demonstrations near their targets, in the target frame: (M, 3) ``points``
+    within ``radius`` of ``centre`` (the target's origin, or a network's anchor)."""
+
+    points: np.ndarray
+    centre: np.ndarray
+    radius: float
+    _target: o3d.geometry.PointCloud | None = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def from_demos(
+        cls,
+        clouds: Sequence[np.ndarray],
+        poses: Sequence[np.ndarray],
+        radius: float,
+        centre: np.ndarray | None = None,
+    ) -> RegistrationTemplate:
+        """The union of each demo's :func:`local_points` around its target pose."""
+        centre = np.zeros(3) if centre is None else np.asarray(centre, dtype=np.float64)
+        parts = [
+            local_points(x, np.asarray(p), centre, radius)
+            for x, p in zip(clouds, poses, strict=True)
+        ]
+        union = np.concatenate(parts)
+        return cls(voxel_downsample(union, union, VOXEL)[0], centre, float(radius))
+
+    def target(self) -> o3d.geometry.PointCloud:
+        """The template as open3d's ICP target, with normals (made once)."""
+        if self._target is None:
+            cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(self.points))
+            cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.02, max_nn=30))
+            self._target = cloud
+        return self._target
+
+    def refine(self, xyz: np.ndarray, pose: np.ndarray) -> Refinement:
+        """``pose`` corrected by registering the scene ``xyz`` near it onto the template;
+        the prediction itself when the correction is not trusted (see the module)."""
+        pose = np.asarray(pose, dtype=np.float64)
+        observed = local_points(xyz, pose, self.centre, self.radius)
+        if len(observed) < 10 or len(self.points) < 10:
+            return Refinement(pose, 0.0, 0.0, 0.0, False)
+        source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(observed))
+        delta, fitness = np.eye(4), 0.0
+        reg = o3d.pipelines.registration
+        for distance in SCHEDULE:
+            result = reg.registration_icp(
+                source,
+                self.target(),
+                distance,
+                delta,
+                reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=distance)),
+                reg.ICPConvergenceCriteria(max_iteration=50),
+            )
+            delta, fitness = np.asarray(result.transformation), float(result.fitness)
+        # delta maps the observed points (predicted frame) onto the template (true frame):
+        # the true frame is the predicted one moved by delta's inverse.
+        correction = np.linalg.inv(delta)
+        angle = float(np.degrees(Rotation.from_matrix(correction[:3, :3]).magnitude()))
+        distance = float(np.linalg.norm((pose @ correction)[:3, 3] - pose[:3, 3]))
+        accepted = fitness >= MIN_FITNESS and angle <= MAX_ANGLE_DEG and distance <= MAX_DISTANCE
+        if not accepted:
+            return Refinement(pose, fitness, angle, distance, False)
+        refined = pose @ correction
+        approach = refined[:3, 2]  # the depth along it stays the network's (see the module)
+        refined[:3, 3] += approach * float(approach @ (pose[:3, 3] - refined[:3, 3]))
+        return Refinement(refined, fitness, angle, distance, True)
+
+    def state(self) -> dict[str, torch.Tensor]:
+        """Tensors a weights-only checkpoint holds (:data:`CHECKPOINT_KEY`)."""
+        return {
+            "points": torch.as_tensor(self.points, dtype=torch.float32),
+            "centre": torch.as_tensor(self.centre, dtype=torch.float64),
+            "radius": torch.tensor(self.radius, dtype=torch.float64),
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, torch.Tensor], source: str) -> RegistrationTemplate:
+        """The template of a checkpoint's :data:`CHECKPOINT_KEY`; errors name ``source``."""
+        try:
+            points = state["points"].double().numpy()
+            centre, radius = state["centre"].double().numpy(), float(state["radius"])
+        except (KeyError, TypeError, AttributeError) as e:
+            raise ValueError(f"{source}: a malformed {CHECKPOINT_KEY} ({e!r})") from e
+        if points.ndim != 2 or points.shape[1] != 3 or centre.shape != (3,) or radius <= 0:
+            raise ValueError(
+                f"{source}: {CHECKPOINT_KEY} needs points (M, 3), centre (3,) and a radius > 0, "
+                f"got {tuple(points.shape)}, {tuple(centre.shape)}, {radius}"
+            )
+        return cls(points, centre, radius)
+
+
+def attach_template(checkpoint: str | Path, template: RegistrationTemplate) -> None:
+    """Write ``template`` into the training checkpoint ``checkpoint`` (atomically)."""
+    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    ckpt[CHECKPOINT_KEY] = template.state()
+    with atomic_write(checkpoint, binary=True) as f:
+        torch.save(ckpt, f)
+
+
+def template_of_checkpoint(
+    checkpoint: str | Path, root: str | Path = "data"
+) -> RegistrationTemplate:
+    """The registration template of a checkpoint's training demos (its ``demos`` record:
+    task, stage, setting, file names, under ``root``), in the region its policy covers."""
+    from riemann.data.demo import demo_dir, read_demo
+    from riemann.policy import load_policy
+
+    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    record = ckpt.get("demos") if isinstance(ckpt, dict) else None
+    if not record or not record.get("files"):
+        raise ValueError(f"{checkpoint}: no 'demos' record of the files it was trained on")
+    folder = demo_dir(Path(root), record["task"], record["stage"], record["setting"])
+    missing = [name for name in record["files"] if not (folder / name).exists()]
+    if missing:
+        seeds = record.get("seeds") or [0]
+        raise FileNotFoundError(
+            f"{checkpoint}: its training demo {folder / missing[0]} is missing; make them "
+            f"with python -m riemann.demos --task {record['task']} --setting "
+            f"{record['setting']} --episodes {max(seeds) - min(seeds) + 1} --seed "
+            f"{min(seeds)} --out {root}"
+        )
+    demos = [read_demo(folder / name) for name in record["files"]]
+    policy = load_policy(checkpoint)
+    policy.build_template([d.xyz for d in demos], [d.pose for d in demos])
+    return policy.template
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m riemann.policy.registration",
+        description="Write the registration template of a checkpoint's training demos into it.",
+    )
+    ap.add_argument("checkpoints", nargs="+", type=Path)
+    ap.add_argument("--data", type=Path, default=Path("data"), help="the demos' root folder")
+    args = ap.parse_args(argv)
+    for path in args.checkpoints:
+        try:
+            template = template_of_checkpoint(path, args.data)
+        except (ValueError, FileNotFoundError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        attach_template(path, template)
+        print(f"{path}: template of {len(template.points)} points, radius {template.radius} m")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,197 @@
+"""The registration refinement: it mends a near prediction, is equivariant, distrusts
+large corrections, and travels with the checkpoint."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from riemann.data.demo import Demo, demo_dir, write_demo
+from riemann.module import RiEMannModule
+from riemann.policy import RiEMannPolicy, load_policy
+from riemann.policy.registration import (
+    CHECKPOINT_KEY,
+    MAX_DISTANCE,
+    RegistrationTemplate,
+    attach_template,
+    local_points,
+    main,
+    template_of_checkpoint,
+)
+
+GRASP = np.eye(4)
+GRASP[:3, 3] = [0.0213, 0.0017, 0.0531]  # the target in the object frame, off voxel edges
+
+
+def box_surface(rng, lo, hi, n) -> np.ndarray:
+    """``n`` points on the faces of the box ``lo``..``hi``, spread by face area."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    size = hi - lo
+    areas = np.array([size[1] * size[2], size[0] * size[2], size[0] * size[1]])
+    axis = rng.choice(3, size=n, p=areas / areas.sum())
+    points = lo + rng.random((n, 3)) * size
+    side = rng.integers(2, size=n)
+    points[np.arange(n), axis] = np.where(side, hi[axis], lo[axis])
+    return points
+
+
+def object_points(rng) -> np.ndarray:
+    """An L of two boxes (no symmetry), 10 x 6 x 6 cm, in its own frame (base at z 0)."""
+    return np.concatenate(
+        [
+            box_surface(rng, [-0.05, -0.03, 0.0], [0.05, 0.03, 0.02], 2500),
+            box_surface(rng, [0.02, -0.03, 0.02], [0.05, 0.03, 0.06], 1500),
+        ]
+    )
+
+
+def scene(rng, yaw: float, tipped: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The object on a table (z = 0) and the target pose: upright and turned by ``yaw``,
+    or lying on its side (what the demos never show)."""
+    rotation = Rotation.from_euler("z", yaw)
+    if tipped:
+        rotation = rotation * Rotation.from_euler("x", np.pi / 2)
+    pose = np.eye(4)
+    pose[:3, :3] = rotation.as_matrix()
+    pose[:3, 3] = [0.1, -0.05, 0.0]
+    points = object_points(rng) @ pose[:3, :3].T + pose[:3, 3]
+    pose[2, 3] -= points[:, 2].min()  # resting on the table
+    points[:, 2] -= points[:, 2].min()
+    table = np.c_[rng.uniform(-0.2, 0.4, (6000, 2)), np.zeros(6000)]
+    return np.concatenate([points, table]), pose @ GRASP
+
+
+def moved(pose: np.ndarray, angle_deg: float, distance: float, rng) -> np.ndarray:
+    """``pose`` turned about a random axis through its origin and shifted."""
+    axis = rng.normal(size=3)
+    out = pose.copy()
+    out[:3, :3] = (
+        pose[:3, :3]
+        @ Rotation.from_rotvec(np.radians(angle_deg) * axis / np.linalg.norm(axis)).as_matrix()
+    )
+    shift = rng.normal(size=3)
+    out[:3, 3] += distance * shift / np.linalg.norm(shift)
+    return out
+
+
+@pytest.fixture(scope="module")
+def template() -> RegistrationTemplate:
+    rng = np.random.default_rng(0)
+    demos = [scene(rng, yaw) for yaw in (0.0, 2.0, 4.0)]
+    return RegistrationTemplate.from_demos([d[0] for d in demos], [d[1] for d in demos], 0.15)
+
+
+def test_the_table_is_dropped_and_the_object_kept():
+    cloud, pose = scene(np.random.default_rng(1), 0.3)
+    local = local_points(cloud, pose, np.zeros(3), 0.15)
+    world = local @ pose[:3, :3].T + pose[:3, 3]
+    assert world[:, 2].min() > 0.005  # no table point left
+    assert world[:, 2].max() == pytest.approx(0.06, abs=0.004)  # the L's top kept
+
+
+def test_a_near_prediction_of_a_pose_the_demos_never_showed_is_mended(template):
+    """Rotation and the position across the approach axis come from the registration; the
+    depth along the approach axis stays the prediction's."""
+    rng = np.random.default_rng(2)
+    cloud, truth = scene(rng, 1.0, tipped=True)
+    prediction = moved(truth, 12.0, 0.0, rng)
+    prediction[:3, 3] += truth[:3, :3] @ [0.012, -0.008, 0.006]  # across, across, depth
+    result = template.refine(cloud, prediction)
+    assert result.accepted and result.fitness > 0.6  # its bottom is new to the demos
+    assert result.angle_deg == pytest.approx(12.0, abs=1.0)
+    angle = np.degrees(Rotation.from_matrix(truth[:3, :3].T @ result.pose[:3, :3]).magnitude())
+    assert angle < 1.0
+    offset = result.pose[:3, :3].T @ (result.pose[:3, 3] - truth[:3, 3])
+    assert np.abs(offset[:2]).max() < 0.002
+    depth = result.pose[:3, 2] @ (result.pose[:3, 3] - prediction[:3, 3])
+    assert depth == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_refinement_is_equivariant_to_rigid_motions(template):
+    """The scene and the prediction moved together give the refined pose moved, float64."""
+    rng = np.random.default_rng(3)
+    cloud, truth = scene(rng, 0.7, tipped=True)
+    prediction = moved(truth, 8.0, 0.01, rng)
+    base = template.refine(cloud, prediction).pose
+    for _ in range(3):
+        g = np.eye(4)
+        g[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+        g[:3, 3] = rng.normal(size=3)
+        turned = template.refine(cloud @ g[:3, :3].T + g[:3, 3], g @ prediction).pose
+        np.testing.assert_allclose(turned, g @ base, atol=1e-8)
+
+
+def test_a_large_correction_or_a_poor_fit_keeps_the_prediction(template):
+    rng = np.random.default_rng(4)
+    cloud, truth = scene(rng, 0.2)
+    far = truth.copy()
+    far[:3, 3] += [0.0, 0.0, 0.028]  # ICP finds the truth, 2.8 cm away: trusted
+    assert template.refine(cloud, far).accepted
+    farther = truth.copy()
+    farther[:3, 3] += [0.0, 0.0, 0.045]  # ICP still finds it, but it moved too far
+    result = template.refine(cloud, farther)
+    assert result.distance > MAX_DISTANCE and not result.accepted
+    assert np.array_equal(result.pose, farther)
+    sphere = rng.normal(size=(3000, 3))
+    sphere = 0.04 * sphere / np.linalg.norm(sphere, axis=1, keepdims=True) + truth[:3, 3]
+    result = template.refine(sphere, truth)  # another object: few points fit
+    assert not result.accepted and np.array_equal(result.pose, truth)
+
+
+def test_fit_on_demo_files_builds_the_template_and_the_checkpoint_carries_it(tmp_path):
+    """A policy's template from its training demos, written into and read from its
+    checkpoint; predict refines with it unless told not to."""
+    rng = np.random.default_rng(5)
+    root = tmp_path / "data"
+    folder = demo_dir(root, "mug_on_rack", "pick", "T")
+    files = []
+    for i, yaw in enumerate((0.0, 2.0, 4.0)):
+        cloud, pose = scene(rng, yaw)
+        files.append(f"episode_{i:06d}.npz")
+        write_demo(folder / files[-1], Demo(cloud, np.full_like(cloud, 0.5), pose, None, {}))
+    module = RiEMannModule("conf/model/cpu.yaml", {"r1": 0.15})
+    checkpoint = {
+        "state_dict": module.state_dict(),
+        "demos": {"task": "mug_on_rack", "stage": "pick", "setting": "T", "files": files},
+    }
+    module.on_save_checkpoint(checkpoint)
+    assert CHECKPOINT_KEY not in checkpoint  # not trained: no template yet
+    path = tmp_path / "pick.ckpt"
+    torch.save(checkpoint, path)
+    assert load_policy(path).template is None
+    assert main([str(path), "--data", str(root)]) == 0
+    policy = RiEMannPolicy.load(path)
+    expected = template_of_checkpoint(path, root)
+    np.testing.assert_allclose(policy.template.points, expected.points, atol=1e-7)
+    assert policy.template.radius == 0.15
+
+    cloud, truth = scene(rng, 1.0, tipped=True)
+    rgb = np.full_like(cloud, 0.5)
+    plain = policy.predict(cloud, rgb, refine=False)
+    refined = policy.predict(cloud, rgb)
+    expected = policy.template.refine(cloud, plain["pose"]).pose
+    np.testing.assert_allclose(refined["pose"], expected, atol=1e-12)
+    np.testing.assert_array_equal(refined["saliency_point"], plain["saliency_point"])
+
+
+def test_a_checkpoint_without_its_demos_or_with_a_broken_template_is_named(tmp_path, template):
+    module = RiEMannModule("conf/model/cpu.yaml")
+    checkpoint = {"state_dict": module.state_dict()}
+    module.on_save_checkpoint(checkpoint)
+    path = tmp_path / "bare.ckpt"
+    torch.save(checkpoint, path)
+    with pytest.raises(ValueError, match="bare.ckpt: no 'demos' record"):
+        template_of_checkpoint(path)
+    checkpoint["demos"] = {"task": "mug_on_rack", "stage": "pick", "setting": "T"}
+    checkpoint["demos"] |= {"seeds": [3, 4], "files": ["episode_000003.npz", "episode_000004.npz"]}
+    torch.save(checkpoint, path)
+    with pytest.raises(FileNotFoundError, match="--episodes 2 --seed 3 --out"):
+        template_of_checkpoint(path, tmp_path)
+    attach_template(path, template)
+    broken = torch.load(path, weights_only=True)
+    broken[CHECKPOINT_KEY]["points"] = torch.zeros(5, 2)
+    torch.save(broken, path)
+    with pytest.raises(ValueError, match=r"bare.ckpt: registration_template needs points \(M, 3\)"):
+        load_policy(path)
