@@ -315,12 +315,14 @@ def physics_sweep(
     train: bool = True,
     description: str = "",
     turns: Callable[[Params], int] | None = None,
+    refine: Callable[[Params], tuple[str, ...]] | None = None,
 ) -> Sweep:
     """A sweep on a simulated task: every stage trained as ``conf/tasks/<task>.yaml`` says
     (its recipe, its demos), with the cell's model ``overrides`` and ``fit_args``; the
     checkpoints evaluated in physics on ``settings`` with the cell's ``turns`` of the
-    scene (by default the preset's). ``train=False`` evaluates the shipped checkpoints
-    (``results/checkpoints/<task>/``) instead."""
+    scene and its stages to ``refine`` by registration (by default the preset's).
+    ``train=False`` evaluates the shipped checkpoints (``results/checkpoints/<task>/``)
+    instead."""
     from riemann.reproduce import TaskPreset, shipped_checkpoint
 
     preset = TaskPreset.load(task)
@@ -350,7 +352,7 @@ def physics_sweep(
             out=trial_dir / "eval",
             env_options=env_options(params),
             turns=preset.turns if turns is None else turns(params),
-            refine=preset.refine,
+            refine=preset.refine if refine is None else refine(params),
         )
         metrics = {}
         for s, r in report["settings"].items():

@@ -89,12 +89,15 @@ def write_evaluation(
     recipe: str,
     resumed: dict | None = None,
     turns: int | None = None,
+    refined: list[str] | None = None,
 ) -> None:
     settings = sorted({e["setting"] for e in episodes}, key=["T", "NP"].index)
     report = aggregate("mug_on_rack", {"pick": Net()}, settings, episodes)
     report.update(episodes_per_setting=2, wall_s=12.0)
     if turns is not None:  # absent from reports written before the turns were recorded
         report["turns"] = turns
+    if refined is not None:  # likewise for the refined stages
+        report["refined"] = refined
     root = policy_results(results, policy)
     write_json(root / "eval" / "mug_on_rack" / "evaluation.json", report)
     write_json(
@@ -111,7 +114,9 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
         episode("NP", 100_001, True, 0.4),
     ]
     whole = {"resumed": True, "whole_training_timed": True}  # the clock went on counting
-    write_evaluation(tmp_path, "riemann", eps, "conf/recipe/sim_pick.yaml", whole, turns=8)
+    write_evaluation(
+        tmp_path, "riemann", eps, "conf/recipe/sim_pick.yaml", whole, turns=8, refined=["pick"]
+    )
     baseline = [episode("T", 100_000, True, 0.5), episode("T", 100_001, True, 0.7)]
     recipes = "conf/recipe/pointnet2.yaml conf/recipe/sim_turn.yaml"
     older = {"resumed": True, "fit_args": ["--trainer.max_epochs=5"]}  # before the clock
@@ -134,8 +139,9 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
     assert "| mug_on_rack | riemann | pick | 1/2 | - | 2/2 | - | - |" in t1b  # T: 1 of 2 held
     assert "| mug_on_rack | riemann | place | 1/1 | - | 2/2 | - | - |" in t1b
     row = f"| 0.050 | {paper.PREDICT_SECONDS:.2f} | 1.50 |"
-    assert "| mug_on_rack | riemann | pick | sim_pick | 8 " + row in t3
-    assert "| mug_on_rack | pointnet2 | pick | pointnet2+sim_turn (+ --fit-arg) | 1 " + row in t3
+    assert "| mug_on_rack | riemann | pick | sim_pick | 8 | yes " + row in t3
+    baseline = "| mug_on_rack | pointnet2 | pick | pointnet2+sim_turn (+ --fit-arg) | 1 | no "
+    assert baseline + row in t3
     # Training minutes over every resume; a run resumed from a checkpoint without a clock
     # timed only its own part and says so.
     assert "| 1.50 | 11 | 5.0 | 0.2 |" in t3

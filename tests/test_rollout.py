@@ -94,42 +94,48 @@ def test_cli_answers_bad_input_with_a_message_and_status_2(tmp_path, capsys):
         evaluate.parse_checkpoints(["pick.ckpt"])
 
 
-def test_a_new_version_of_the_task_other_turns_or_no_refinement_do_not_resume_old_episodes(
+def test_a_new_version_of_the_task_other_turns_or_refined_stages_do_not_resume_old_episodes(
     monkeypatch, pick_checkpoint
 ):
     from riemann.rollout import _fingerprint
     from riemann.sim.tasks import TASK_CLASSES
 
     networks = load_stage_networks("mug_on_rack", {"pick": pick_checkpoint})
-    before = _fingerprint("mug_on_rack", networks, 8192, {}, 1, True)
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, 8, True) != before
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1, False) != before
+    before = _fingerprint("mug_on_rack", networks, 8192, {}, 1, [])
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, 8, []) != before
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1, ["pick"]) != before
     mug = TASK_CLASSES["mug_on_rack"]
     monkeypatch.setattr(mug, "version", mug.version + 1)
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1, True) != before
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1, []) != before
 
 
 class CountingTurns:
-    """A stand-in network that records the turns of each prediction."""
+    """A stand-in network that records the turns and the refinement of each prediction."""
 
     def __init__(self, direction):
-        self.direction, self.turns = direction, []
+        self.direction, self.turns, self.refined = direction, [], []
 
-    def predict(self, xyz, rgb, turns=1):
+    def predict(self, xyz, rgb, turns=1, refine=True):
         self.turns.append(turns)
+        self.refined.append(refine)
         return {"pose": np.eye(4), "direction": self.direction, "saliency_point": np.zeros(3)}
 
 
 def test_a_stage_averages_its_first_prediction_and_the_closed_loop_rereads_one_turn():
-    turner, placer = CountingTurns(np.array([0.0, 0.0, 1.0])), CountingTurns(None)
-    policy = NetworkPolicy({"turn": turner, "place": placer}, turns=8)
-    observation = SimpleNamespace(xyz=np.zeros((5, 3)), rgb=np.zeros((5, 3)))
-    policy.act("place", observation)
-    action = policy.act("turn", observation)
-    action.direction(observation.xyz, observation.rgb)
-    action.direction(observation.xyz, observation.rgb)
-    assert placer.turns == [8] and turner.turns == [8, 1, 1]
-    assert [len(v) for v in policy.predict_s.values()] == [3, 1]
+    """The first prediction of a stage takes the turns, and the refinement when the stage
+    is among ``refine``; the closed loop's re-reads take neither."""
+    for refine, first_turn_refined in ((["place"], False), (None, True)):
+        turner, placer = CountingTurns(np.array([0.0, 0.0, 1.0])), CountingTurns(None)
+        policy = NetworkPolicy({"turn": turner, "place": placer}, turns=8, refine=refine)
+        observation = SimpleNamespace(xyz=np.zeros((5, 3)), rgb=np.zeros((5, 3)))
+        policy.act("place", observation)
+        action = policy.act("turn", observation)
+        action.direction(observation.xyz, observation.rgb)
+        action.direction(observation.xyz, observation.rgb)
+        assert placer.turns == [8] and turner.turns == [8, 1, 1]
+        assert placer.refined == [True]
+        assert turner.refined == [first_turn_refined, False, False]
+        assert [len(v) for v in policy.predict_s.values()] == [3, 1]
 
 
 def test_a_bad_turn_count_is_refused_before_any_episode(tmp_path, pick_checkpoint):

@@ -11,6 +11,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import pytest
 from optuna.trial import TrialState
 
 from riemann.sweep import cell_key, open_storage, open_study
@@ -113,11 +114,37 @@ def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrid
     assert (overrides["r1"], overrides["r2"]) == (0.12, 0.02), "and the cell's"
 
 
-def test_a_turns_cell_evaluates_the_shipped_policy_with_its_turns(monkeypatch, tmp_path):
+@pytest.mark.parametrize(
+    ("module", "cell", "task", "settings", "evaluation"),
+    [
+        (
+            "turns",
+            {"turns": 4},
+            "plane_on_shelf",
+            ("T", "NP"),
+            {"turns": 4, "refine": ("pick", "place")},
+        ),
+        (
+            "registration",
+            {"refined": "pick"},
+            "mug_on_rack",
+            ("T", "NI", "NP"),
+            {"turns": 8, "refine": ("pick",)},
+        ),
+        ("registration", {"refined": "none"}, "mug_on_rack", ("T", "NI", "NP"), {"refine": ()}),
+    ],
+)
+def test_a_test_time_cell_evaluates_the_shipped_policy_its_way(
+    monkeypatch, tmp_path, module, cell, task, settings, evaluation
+):
+    """The turns and registration sweeps train nothing and evaluate the shipped
+    checkpoints with the cell's turns or refined stages (the preset's otherwise)."""
+    import importlib
+
     import riemann.rollout
 
     sys.path.insert(0, str(ROOT / "sweeps"))
-    import turns
+    sweeps = importlib.import_module(module)
 
     class Args:
         episodes = 2
@@ -125,18 +152,14 @@ def test_a_turns_cell_evaluates_the_shipped_policy_with_its_turns(monkeypatch, t
     seen = {}
 
     def fake_evaluation(task, checkpoints, settings, episodes, seed, **kw):
-        seen.update(task=task, settings=settings, turns=kw["turns"], stages=set(checkpoints))
+        seen.update(task=task, settings=settings, stages=set(checkpoints), **kw)
         return {"settings": {s: {"success_rate": 0.5, "stages": {}} for s in settings}}
 
     monkeypatch.setattr(riemann.rollout, "evaluate_in_physics", fake_evaluation)
-    sweep = turns.full(Args())
-    assert [c["turns"] for c in sweep.cells()] == [1, 2, 4, 8]
-    assert sweep.train({"turns": 4}) == {}  # the shipped checkpoints, nothing trained
-    metrics = sweep.evaluate({"turns": 4}, {"pick": "p", "place": "q"}, tmp_path)
-    assert metrics == {"success_T": 0.5, "success_NP": 0.5, "success_mean": 0.5}
-    assert seen == {
-        "task": "plane_on_shelf",
-        "settings": ("T", "NP"),
-        "turns": 4,
-        "stages": {"pick", "place"},
-    }
+    sweep = sweeps.full(Args())
+    assert cell in sweep.cells()
+    assert sweep.train(cell) == {}  # the shipped checkpoints, nothing trained
+    metrics = sweep.evaluate(cell, {"pick": "p", "place": "q"}, tmp_path)
+    assert metrics == {**{f"success_{s}": 0.5 for s in settings}, "success_mean": 0.5}
+    assert (seen["task"], seen["settings"], seen["stages"]) == (task, settings, {"pick", "place"})
+    assert {k: seen[k] for k in evaluation} == evaluation

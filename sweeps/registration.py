@@ -1,0 +1,40 @@
+"""Registration refinement by stage: the shipped mug_on_rack policy with no stage, the
+pick alone or the pick and the place refined by registration onto their demos
+(``riemann/policy/registration.py``), on T, NI and NP, without retraining.
+``python sweeps/registration.py [--quick]``.
+"""
+
+from riemann.sweep import main, physics_sweep
+
+REFINED = ["none", "pick", "pick+place"]
+
+
+def stages(cell: str) -> tuple[str, ...]:
+    return () if cell == "none" else tuple(cell.split("+"))
+
+
+def sweep(name: str, grid: list[str], settings: tuple[str, ...], episodes: int):
+    return physics_sweep(
+        name,
+        "mug_on_rack",
+        {"refined": grid},
+        lambda p: {},
+        settings=settings,
+        episodes=episodes,
+        train=False,
+        refine=lambda p: stages(p["refined"]),
+        description=__doc__.split("\n\n")[0],
+    )
+
+
+def full(args):
+    return sweep("registration", REFINED, ("T", "NI", "NP"), args.episodes)
+
+
+def quick(args):
+    # Nothing to train: two physics episodes of T per cell, nothing and the pick refined.
+    return sweep("registration_quick", REFINED[:2], ("T",), 2)
+
+
+if __name__ == "__main__":
+    main("registration", __doc__.split("\n\n")[0], full, quick)
