@@ -16,6 +16,7 @@ from riemann.policy.registration import (
     MAX_DISTANCE,
     RegistrationTemplate,
     attach_template,
+    dominant_plane,
     local_points,
     main,
     template_of_checkpoint,
@@ -89,6 +90,11 @@ def test_the_table_is_dropped_and_the_object_kept():
     world = local @ pose[:3, :3].T + pose[:3, 3]
     assert world[:, 2].min() > 0.005  # no table point left
     assert world[:, 2].max() == pytest.approx(0.06, abs=0.004)  # the L's top kept
+
+
+def test_points_on_a_line_have_no_plane():
+    line = np.outer(np.linspace(0.0, 0.1, 50), [1.0, 2.0, 3.0])
+    assert not dominant_plane(line).any()
 
 
 def test_a_near_prediction_of_a_pose_the_demos_never_showed_is_mended(template):

@@ -61,7 +61,9 @@ def dominant_plane(points: np.ndarray, iterations: int = PLANE_DRAWS) -> np.ndar
     length = np.linalg.norm(normals, axis=1)
     normals = normals / np.maximum(length, 1e-12)[:, None]
     distance = np.abs(np.einsum("nk,dk->nd", points, normals) - np.sum(normals * a, axis=1))
-    counts = np.where(length > 1e-9, (distance < PLANE_DISTANCE).sum(0), -1)
+    counts = np.where(length > 1e-9, (distance < PLANE_DISTANCE).sum(0), 0)
+    if counts.max() < 3:  # every draw degenerate (collinear points): no plane
+        return np.zeros(len(points), dtype=bool)
     inliers = points[distance[:, int(np.argmax(counts))] < PLANE_DISTANCE]
     centre = inliers.mean(0)  # the best draw refitted to its points by least squares
     normal = np.linalg.svd(inliers - centre, full_matrices=False)[2][-1]
