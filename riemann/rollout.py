@@ -27,6 +27,7 @@ from tqdm import tqdm
 from riemann.files import write_json, write_text
 from riemann.metrics import count_failures, summary, wilson_interval
 from riemann.policy import ScenePolicy, policy_from_checkpoint
+from riemann.policy.registration import in_hand
 from riemann.policy.turns import scene_turns
 from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
 from riemann.sim.runner import (
@@ -106,8 +107,10 @@ class NetworkPolicy:
     scene as observed, so that the loop keeps the camera's pace. In the stages of
     ``refine`` (None: every stage), a first prediction's pose is refined by the network's
     registration template when its checkpoint has one
-    (:mod:`riemann.policy.registration`); the re-predictions read only the direction.
-    ``predict_s`` collects the time of every prediction, per stage.
+    (:mod:`riemann.policy.registration`), and in a stage that ``holds`` an earlier stage's
+    object, moved by how the object sits in the hand (:func:`~riemann.policy.registration.
+    in_hand`, with the earlier stage's template); the re-predictions read only the
+    direction. ``predict_s`` collects the time of every prediction, per stage.
     """
 
     def __init__(
@@ -116,16 +119,15 @@ class NetworkPolicy:
         fallback: Policy | None = None,
         turns: int = 1,
         refine: Collection[str] | None = None,
+        holds: dict[str, str] | None = None,
     ):
         self.networks, self.fallback = networks, fallback
-        self.turns, self.refine = turns, refine
+        self.turns, self.refine, self.holds = turns, refine, holds or {}
         self.predict_s: dict[str, list[float]] = {stage: [] for stage in networks}
 
-    def _predict(
-        self, stage: str, xyz: np.ndarray, rgb: np.ndarray, turns: int = 1, refine: bool = False
-    ) -> dict:
+    def _predict(self, stage: str, xyz: np.ndarray, rgb: np.ndarray) -> dict:
         t0 = time.perf_counter()
-        out = self.networks[stage].predict(xyz, rgb, turns, refine)
+        out = self.networks[stage].predict(xyz, rgb, 1, False)
         self.predict_s[stage].append(time.perf_counter() - t0)
         return out
 
@@ -134,8 +136,15 @@ class NetworkPolicy:
             if self.fallback is None:
                 raise ValueError(f"no network for stage {stage!r} and no fallback policy")
             return self.fallback.act(stage, observation)
+        t0 = time.perf_counter()
         refine = self.refine is None or stage in self.refine
-        out = self._predict(stage, observation.xyz, observation.rgb, self.turns, refine)
+        out = self.networks[stage].predict(observation.xyz, observation.rgb, self.turns, refine)
+        grasped = self.networks.get(self.holds.get(stage, ""))
+        if refine and grasped is not None and grasped.template is not None:
+            scene = observation.xyz[~observation.hand_mask]
+            held = in_hand(out["pose"], grasped.template, scene, observation.tcp_pose)
+            out["pose"] = held.pose
+        self.predict_s[stage].append(time.perf_counter() - t0)
         if out["direction"] is None:
             return Action(out["pose"])
 
@@ -253,6 +262,10 @@ def evaluate_in_physics(
         for s, n in networks.items()
         if (refine is None or s in refine) and n.policy.template is not None
     )
+    grasps = {s: networks.get(g) for s, g in TASK_CLASSES[task].holds.items()}
+    refined += [  # corrected by the held object's pose too (NetworkPolicy)
+        f"{s}:held" for s in refined if grasps.get(s) and grasps[s].policy.template is not None
+    ]
     fingerprint = _fingerprint(task, networks, n_points, env_options, turns, refined)
     log = None if out is None else Path(out) / "episodes.jsonl"
     done = {}
@@ -265,7 +278,9 @@ def evaluate_in_physics(
     for setting, k in tqdm(todo, desc=f"evaluate {task}", unit="episode"):
         t0 = time.perf_counter()
         env = make(task, setting, k, n_points=n_points, **env_options)
-        policy = NetworkPolicy(policies, fallback=Expert(env), turns=turns, refine=refine)
+        policy = NetworkPolicy(
+            policies, fallback=Expert(env), turns=turns, refine=refine, holds=env.holds
+        )
         figure = None
         if figures is not None and k == seeds[0]:
             figure = Path(figures) / f"{task}_{setting}.png"

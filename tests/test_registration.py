@@ -9,6 +9,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from riemann.data.demo import Demo, demo_dir, write_demo
+from riemann.geometry import geodesic_distance
 from riemann.module import RiEMannModule
 from riemann.policy import RiEMannPolicy, load_policy
 from riemann.policy.registration import (
@@ -17,6 +18,7 @@ from riemann.policy.registration import (
     RegistrationTemplate,
     attach_template,
     dominant_plane,
+    in_hand,
     local_points,
     main,
     template_of_checkpoint,
@@ -201,3 +203,70 @@ def test_a_checkpoint_without_its_demos_or_with_a_broken_template_is_named(tmp_p
     torch.save(broken, path)
     with pytest.raises(ValueError, match=r"bare.ckpt: registration_template needs points \(M, 3\)"):
         load_policy(path)
+
+
+def held_scene(rng, slip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The L held in the air by a hand at ``tcp``, ``slip`` (4, 4) from the demonstrated
+    grasp: the hand sits at ``slip`` in the grasp frame of the object."""
+    tcp = np.eye(4)
+    tcp[:3, :3] = Rotation.from_euler("xyz", [2.8, 0.3, -1.1]).as_matrix()
+    tcp[:3, 3] = [0.1, 0.2, 0.45]
+    frame = tcp @ np.linalg.inv(slip)  # the object's grasp frame, where the demos' hand was
+    obj = frame @ np.linalg.inv(GRASP)
+    points = object_points(rng)
+    points = points[points[:, 2] > 0.01]  # what the demos saw above the table
+    return points @ obj[:3, :3].T + obj[:3, 3], tcp
+
+
+def test_a_held_object_that_turned_in_the_hand_moves_the_place_with_it(template):
+    """in_hand: the hand goes to pose @ slip, the place pose for the demonstrated grasp
+    moved by the slip found by registering the held object (the slip here has no depth)."""
+    rng = np.random.default_rng(6)
+    slip = np.eye(4)
+    slip[:3, :3] = Rotation.from_rotvec([0.05, -0.1, 0.25]).as_matrix()  # 16 degrees
+    slip[:3, 3] = [0.008, -0.005, 0.0]
+    cloud, tcp = held_scene(rng, slip)
+    place = np.eye(4)
+    place[:3, 3] = [0.3, -0.2, 0.6]
+    held = in_hand(place, template, cloud, tcp)
+    assert held.accepted and held.angle_deg == pytest.approx(15.7, abs=1.0)
+    # Near place @ slip, where the place itself is 16 degrees off.
+    assert geodesic_distance(held.pose, place @ slip) < 0.02
+    assert geodesic_distance(place, place @ slip) > 0.27
+    far = in_hand(place, template, cloud + [0.0, 0.0, 0.5], tcp)  # nothing in the hand
+    assert not far.accepted and np.array_equal(far.pose, place)
+
+
+def test_a_place_network_is_corrected_by_the_picks_template_when_refined(template):
+    """NetworkPolicy moves a holding stage's pose by the earlier stage's template, on the
+    scene without the hand's points; not when that stage is not refined."""
+    from types import SimpleNamespace
+
+    from riemann.rollout import NetworkPolicy
+
+    rng = np.random.default_rng(7)
+    slip = np.eye(4)
+    slip[:3, :3] = Rotation.from_rotvec([0.0, 0.0, 0.3]).as_matrix()
+    cloud, tcp = held_scene(rng, slip)
+    hand = tcp[:3, 3] + 0.01 * rng.normal(size=(300, 3))  # points on the fingers
+    place = np.eye(4)
+    place[:3, 3] = [0.3, -0.2, 0.6]
+
+    class Stage:
+        def __init__(self, pose, template=None):
+            self.pose, self.template = pose, template
+
+        def predict(self, xyz, rgb, turns=1, refine=True):
+            return {"pose": self.pose.copy(), "direction": None, "saliency_point": np.zeros(3)}
+
+    networks = {"pick": Stage(np.eye(4), template), "place": Stage(place)}
+    observation = SimpleNamespace(
+        xyz=np.concatenate([cloud, hand]),
+        rgb=np.zeros((len(cloud) + len(hand), 3)),
+        hand_mask=np.r_[np.zeros(len(cloud), bool), np.ones(len(hand), bool)],
+        tcp_pose=tcp,
+    )
+    expected = in_hand(place, template, cloud, tcp).pose
+    for refine, pose in ((None, expected), (["pick"], place)):
+        policy = NetworkPolicy(networks, refine=refine, holds={"place": "pick"})
+        np.testing.assert_allclose(policy.act("place", observation).pose, pose, atol=1e-9)

@@ -47,6 +47,7 @@ SCHEDULE = (0.03, 0.015, 0.007)  # ICP correspondence distances, coarse to fine
 MIN_FITNESS = 0.5  # share of the observed points with a template point within reach
 MAX_ANGLE_DEG = 40.0
 MAX_DISTANCE = 0.03
+HELD_MAX_ANGLE_DEG = 60.0  # an object turns further in the hand than a network errs
 CHECKPOINT_KEY = "registration_template"
 
 
@@ -131,7 +132,9 @@ class RegistrationTemplate:
             self._target = cloud
         return self._target
 
-    def refine(self, xyz: np.ndarray, pose: np.ndarray) -> Refinement:
+    def refine(
+        self, xyz: np.ndarray, pose: np.ndarray, max_angle_deg: float = MAX_ANGLE_DEG
+    ) -> Refinement:
         """``pose`` corrected by registering the scene ``xyz`` near it onto the template;
         the prediction itself when the correction is not trusted (see the module)."""
         pose = np.asarray(pose, dtype=np.float64)
@@ -156,7 +159,7 @@ class RegistrationTemplate:
         correction = np.linalg.inv(delta)
         angle = float(np.degrees(Rotation.from_matrix(correction[:3, :3]).magnitude()))
         distance = float(np.linalg.norm((pose @ correction)[:3, 3] - pose[:3, 3]))
-        accepted = fitness >= MIN_FITNESS and angle <= MAX_ANGLE_DEG and distance <= MAX_DISTANCE
+        accepted = fitness >= MIN_FITNESS and angle <= max_angle_deg and distance <= MAX_DISTANCE
         if not accepted:
             return Refinement(pose, fitness, angle, distance, False)
         refined = pose @ correction
@@ -186,6 +189,25 @@ class RegistrationTemplate:
                 f"got {tuple(points.shape)}, {tuple(centre.shape)}, {radius}"
             )
         return cls(points, centre, radius)
+
+
+def in_hand(
+    pose: np.ndarray, grasp: RegistrationTemplate, xyz: np.ndarray, tcp: np.ndarray
+) -> Refinement:
+    """``pose``, predicted for an object held as the demonstrations held it, moved by how
+    it sits in the hand now.
+
+    ``grasp`` is the template of the stage that grasped it (the object around its grasp
+    pose), ``xyz`` the scene without the hand's own points and ``tcp`` the hand's pose.
+    Registered there, the template gives the object's grasp frame N; the hand holds it at
+    inv(N) tcp from the demonstrated grasp, so the hand must go to pose inv(N) tcp. A
+    placed plane had turned 9-51 degrees in the hand after grasps 0.1 degrees from the
+    expert's (4 of 50 T places collided), which a place network looking at the shelf
+    cannot see.
+    """
+    held = grasp.refine(xyz, tcp, HELD_MAX_ANGLE_DEG)
+    moved = pose @ np.linalg.inv(held.pose) @ tcp if held.accepted else pose
+    return Refinement(moved, held.fitness, held.angle_deg, held.distance, held.accepted)
 
 
 def attach_template(checkpoint: str | Path, template: RegistrationTemplate) -> None:

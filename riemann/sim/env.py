@@ -92,6 +92,20 @@ class Env:
         """All renderer ids that belong to the target object."""
         return self.task.target_ids()
 
+    def hand_ids(self) -> set[int]:
+        """Renderer ids of the hand's links (a robot tells its own points from the scene's)."""
+        return {link.entity.per_scene_id for link in self.gripper.art.get_links()}
+
+    def tcp_pose(self) -> np.ndarray:
+        """The hand's TCP pose now, (4, 4) world: the robot's own state."""
+        return self.gripper.tcp_pose()
+
+    @property
+    def holds(self) -> dict[str, str]:
+        """``{stage: earlier stage}``: the stages that start with the object the earlier
+        one grasped in the hand (a pick-and-place task's place)."""
+        return self.task.holds
+
     @property
     def direction_stages(self) -> tuple[str, ...]:
         """The stages that move along a closed-loop direction (Turn Faucet's ``turn``)."""

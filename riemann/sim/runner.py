@@ -60,6 +60,16 @@ class Observation:
         return self._get().rgb
 
     @property
+    def hand_mask(self) -> np.ndarray:
+        """(N,) bool: the points on the hand (the robot knows its own links)."""
+        return np.isin(self._get().ids, list(self._env.hand_ids()))
+
+    @property
+    def tcp_pose(self) -> np.ndarray:
+        """(4, 4): the hand's TCP pose when the stage starts (the robot's own state)."""
+        return self._env.tcp_pose()
+
+    @property
     def target_mask(self) -> np.ndarray:
         """(N,) bool: the points on the target object (the renderer's segmentation)."""
         return np.isin(self._get().ids, list(self._env.target_ids()))

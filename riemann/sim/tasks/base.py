@@ -89,7 +89,9 @@ class Task:
 
     A task declares its ``stages`` (from :data:`~riemann.sim.settings.STAGES`) and the
     ``direction_stages`` among them, which execute a motion along a direction that is
-    re-read from a fresh observation at every control step (a closed loop). Its
+    re-read from a fresh observation at every control step (a closed loop), and the
+    stages that start with an object in the hand (``holds``: stage -> the stage that
+    grasped it). Its
     ``version`` goes up with every change that moves the expert's targets; demonstrations
     record it, so that cached ones of another version are made again
     (:func:`riemann.demos.generate`).
@@ -98,6 +100,7 @@ class Task:
     name: str = ""
     version: int = 1
     direction_stages: tuple[str, ...] = ()
+    holds: dict[str, str] = {}  # stage -> the earlier stage whose grasp it starts with
     target_parts: list[trimesh.Trimesh]
     receiver_pose: np.ndarray | None = None
 
@@ -288,6 +291,7 @@ class PickAndPlace(Task):
     """
 
     receiver: sapien.Entity
+    holds = {"place": "pick"}  # the place starts with the picked object in the hand
 
     def grasp(self) -> np.ndarray:
         raise NotImplementedError
