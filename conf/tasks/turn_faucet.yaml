@@ -9,10 +9,11 @@ evaluation:
   episodes: 20
   seed: 100000
   turns: 8  # each stage's first prediction averages 8 turns of the scene
-  # Registration (riemann/policy/registration.py) refines the turn only: the lever turns on
-  # the base (its angle differs per scene), so the grasp's template mixes its angles, and
-  # refined NP grasps hit 4 of 6 in a scratch run (the same 6 episodes: 6 of 6 without).
-  refine: [turn]
+  # No registration (riemann/policy/registration.py): the lever turns on the base (its
+  # angle differs per scene), so the grasp's template mixes its angles, and refined NP
+  # grasps hit 4 of 6 in a scratch run (the same 6 episodes: 6 of 6 without). The turn's
+  # D_geo fell from 0.07-0.14 to 0.002-0.05 refined, its outcomes unchanged.
+  refine: []
 baselines:  # python -m riemann.reproduce --task turn_faucet --policy NAME: same demos and seeds
   pointnet2:  # the non-equivariant PointNet++ baseline, trained with SE(3) augmentation
     grasp: conf/recipe/pointnet2.yaml
