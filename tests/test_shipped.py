@@ -14,6 +14,7 @@ from riemann import PolicyConfig, RiEMannPolicy
 from riemann.fit import main as fit_main
 from riemann.fit import preprocess_of
 from riemann.metrics import wilson_interval
+from riemann.policy.registration import in_hand
 from riemann.reproduce import TaskPreset
 from riemann.rollout import evaluate_in_physics
 from riemann.sim import STAGES, TASKS, make
@@ -72,14 +73,23 @@ def test_a_shipped_checkpoint_acts_in_physics(tmp_path):
     assert pick["geodesic"]["mean"] < PICK_GEODESIC_LIMIT
 
 
-def run_public_api(task: str, setting: str, seed: int, turns: int) -> bool:
-    """One episode with nothing but RiEMannPolicy.load, riemann.sim.make and execute, each
-    stage's first prediction averaged over ``turns`` turns of the scene."""
+def run_public_api(
+    task: str, setting: str, seed: int, turns: int, refined: tuple[str, ...]
+) -> bool:
+    """One episode with nothing but RiEMannPolicy.load, riemann.sim.make, execute and
+    registration's in_hand, each stage's first prediction averaged over ``turns`` turns
+    of the scene and refined in the stages of ``refined``; a stage that holds an earlier
+    one's object is moved by how it sits in the hand, found without the hand's points."""
     policies = {s: RiEMannPolicy.load(shipped(task, s)) for s in STAGES[task]}
     env = make(task, setting, seed)
     for stage in env.stages:
-        policy = policies[stage]
-        out = policy.predict(*env.observe(), turns=turns)
+        policy, refine = policies[stage], stage in refined
+        cloud = env.observe_labelled()
+        out = policy.predict(cloud.xyz, cloud.rgb, turns=turns, refine=refine)
+        grasped = policies.get(env.holds.get(stage, ""))
+        if refine and grasped is not None and grasped.template is not None:
+            scene = cloud.xyz[~np.isin(cloud.ids, list(env.hand_ids()))]
+            out["pose"] = in_hand(out["pose"], grasped.template, scene, env.tcp_pose()).pose
         direction = out["direction"]
         if stage == "turn":
 
@@ -96,11 +106,19 @@ def run_public_api(task: str, setting: str, seed: int, turns: int) -> bool:
 def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task, tmp_path):
     table = json.loads((RESULTS / "eval" / task / "evaluation.json").read_text())["settings"]["T"]
     seeds = range(UNSEEN_SEED, UNSEEN_SEED + 20)
-    turns = TaskPreset.load(task).turns  # as the table was made
-    api = [run_public_api(task, "T", k, turns) for k in seeds]
+    preset = TaskPreset.load(task)  # turns and refined stages as the table was made
+    refined = STAGES[task] if preset.refine is None else preset.refine
+    api = [run_public_api(task, "T", k, preset.turns, refined) for k in seeds]
     checkpoints = {s: shipped(task, s) for s in STAGES[task]}
     evaluate_in_physics(
-        task, checkpoints, ["T"], len(seeds), seed=seeds[0], out=tmp_path, turns=turns
+        task,
+        checkpoints,
+        ["T"],
+        len(seeds),
+        seed=seeds[0],
+        out=tmp_path,
+        turns=preset.turns,
+        refine=preset.refine,
     )
     logged = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     evaluation = [e["success"] for e in sorted(logged, key=lambda e: e["seed"])]

@@ -90,3 +90,26 @@ def test_any_spoke_of_a_cross_handle_is_a_success_with_zero_error():
     assert turn.direction_error_deg == pytest.approx(0, abs=1e-6)
     one_lever = make("turn_faucet", "T", SEED).expert("grasp")["equivalent"]
     assert len(one_lever) == 1
+
+
+def test_the_place_observation_shows_the_hand_and_the_mug_it_holds():
+    """After the pick, the hand's points are told apart and the shipped pick's template,
+    registered on the rest at the hand's pose, finds how the mug sits in the hand."""
+    from riemann.geometry import geodesic_distance
+    from riemann.policy import RiEMannPolicy
+    from riemann.policy.registration import HELD_MAX_ANGLE_DEG
+
+    env = make("mug_on_rack", "T", SEED)
+    assert env.holds == {"place": "pick"}
+    assert env.execute("pick", env.expert("pick")["pose"])["success"]
+    observation = Observation(env)
+    hand, tcp = observation.hand_mask, observation.tcp_pose
+    assert np.array_equal(tcp, env.task.gripper.tcp_pose())
+    assert hand.sum() > 100
+    assert np.linalg.norm(observation.xyz[hand] - tcp[:3, 3], axis=1).max() < 0.2
+    template = RiEMannPolicy.load("results/checkpoints/mug_on_rack/pick.ckpt").template
+    held = template.refine(observation.xyz[~hand], tcp, HELD_MAX_ANGLE_DEG)
+    grasp = env.task.target_pose() @ env.task.grasp()  # where the demos' hand was on it
+    # The mug slipped (D_geo 0.022 from the hand); registered, it is 0.002 off.
+    assert held.accepted and geodesic_distance(tcp, grasp) > 0.015
+    assert geodesic_distance(held.pose, grasp) < 0.005
