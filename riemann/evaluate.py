@@ -159,6 +159,12 @@ def main(argv: list[str] | None = None) -> dict:
         "(riemann.policy.registration; default: every stage whose checkpoint has one)",
     )
     physics.add_argument("--no-refine", action="store_true", help="refine no stage")
+    physics.add_argument(
+        "--no-in-hand",
+        dest="in_hand",
+        action="store_false",
+        help="do not move a refined place by how the object sits in the hand",
+    )
     offline = parser.add_argument_group("on demonstration files")
     offline.add_argument("--checkpoint", help="a training checkpoint (.ckpt)")
     offline.add_argument("--demos", nargs="+", help="folders of demo files")
@@ -184,6 +190,7 @@ def main(argv: list[str] | None = None) -> dict:
                 figures=args.figures,
                 turns=args.turns,
                 refine=() if args.no_refine else args.refine,
+                in_hand=args.in_hand,
             )
         except ValueError as e:  # bad checkpoint, stage or seeds: nothing was written
             print(f"error: {e}", file=sys.stderr)

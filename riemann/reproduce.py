@@ -59,6 +59,7 @@ class TaskPreset:
     seed: int = TEST_SEED_START
     turns: int = 1  # of the scene, averaged in each stage's first prediction (NetworkPolicy)
     refine: tuple[str, ...] | None = None  # stages refined by registration; None: every one
+    in_hand: bool = True  # a refined place moved by how the object sits in the hand
 
     policy: str = POLICY
 
@@ -90,6 +91,7 @@ class TaskPreset:
             seed=int(evaluation.get("seed", TEST_SEED_START)),
             turns=int(evaluation.get("turns", 1)),
             refine=None if "refine" not in evaluation else tuple(evaluation["refine"] or ()),
+            in_hand=bool(evaluation.get("in_hand", True)),
         )
 
     def fit_args(self, stage: str, data: Path) -> list[str]:
@@ -211,6 +213,7 @@ def reproduce_task(
         figures=results / "figures" / preset.task,
         turns=preset.turns,
         refine=preset.refine,
+        in_hand=preset.in_hand,
     )
     report["training"] = training
     return report

@@ -231,6 +231,7 @@ def evaluate_in_physics(
     env_options: dict | None = None,
     turns: int = 1,
     refine: Collection[str] | None = None,
+    in_hand: bool = True,
 ) -> dict:
     """Run ``episodes`` test episodes (seeds ``seed ..``) of every setting with the networks
     acting in their stages and the expert in the others; returns the report.
@@ -241,7 +242,8 @@ def evaluate_in_physics(
     :func:`riemann.sim.make` (e.g. ``{"instance": "flat"}``, a paper Table 6 mug).
     Each stage's first prediction averages ``turns`` turns of the scene and, in the stages
     of ``refine`` (None: every stage), is refined by its checkpoint's registration
-    template (:class:`NetworkPolicy`).
+    template (:class:`NetworkPolicy`), and with ``in_hand`` a refined stage that holds an
+    earlier stage's object is moved by how the object sits in the hand.
     """
     settings = list(settings)
     for s in settings:
@@ -264,7 +266,9 @@ def evaluate_in_physics(
     )
     grasps = {s: networks.get(g) for s, g in TASK_CLASSES[task].holds.items()}
     refined += [  # corrected by the held object's pose too (NetworkPolicy)
-        f"{s}:held" for s in refined if grasps.get(s) and grasps[s].policy.template is not None
+        f"{s}:held"
+        for s in refined
+        if in_hand and grasps.get(s) and grasps[s].policy.template is not None
     ]
     fingerprint = _fingerprint(task, networks, n_points, env_options, turns, refined)
     log = None if out is None else Path(out) / "episodes.jsonl"
@@ -279,7 +283,11 @@ def evaluate_in_physics(
         t0 = time.perf_counter()
         env = make(task, setting, k, n_points=n_points, **env_options)
         policy = NetworkPolicy(
-            policies, fallback=Expert(env), turns=turns, refine=refine, holds=env.holds
+            policies,
+            fallback=Expert(env),
+            turns=turns,
+            refine=refine,
+            holds=env.holds if in_hand else {},
         )
         figure = None
         if figures is not None and k == seeds[0]:

@@ -353,6 +353,7 @@ def physics_sweep(
             env_options=env_options(params),
             turns=preset.turns if turns is None else turns(params),
             refine=preset.refine if refine is None else refine(params),
+            in_hand=preset.in_hand,
         )
         metrics = {}
         for s, r in report["settings"].items():

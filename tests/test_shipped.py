@@ -74,12 +74,13 @@ def test_a_shipped_checkpoint_acts_in_physics(tmp_path):
 
 
 def run_public_api(
-    task: str, setting: str, seed: int, turns: int, refined: tuple[str, ...]
+    task: str, setting: str, seed: int, turns: int, refined: tuple[str, ...], held: bool
 ) -> bool:
     """One episode with nothing but RiEMannPolicy.load, riemann.sim.make, execute and
     registration's in_hand, each stage's first prediction averaged over ``turns`` turns
-    of the scene and refined in the stages of ``refined``; a stage that holds an earlier
-    one's object is moved by how it sits in the hand, found without the hand's points."""
+    of the scene and refined in the stages of ``refined``; with ``held``, a stage that
+    holds an earlier one's object is moved by how it sits in the hand, found without the
+    hand's points."""
     policies = {s: RiEMannPolicy.load(shipped(task, s)) for s in STAGES[task]}
     env = make(task, setting, seed)
     for stage in env.stages:
@@ -87,7 +88,7 @@ def run_public_api(
         cloud = env.observe_labelled()
         out = policy.predict(cloud.xyz, cloud.rgb, turns=turns, refine=refine)
         grasped = policies.get(env.holds.get(stage, ""))
-        if refine and grasped is not None and grasped.template is not None:
+        if held and refine and grasped is not None and grasped.template is not None:
             scene = cloud.xyz[~np.isin(cloud.ids, list(env.hand_ids()))]
             out["pose"] = in_hand(out["pose"], grasped.template, scene, env.tcp_pose()).pose
         direction = out["direction"]
@@ -108,7 +109,7 @@ def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task, t
     seeds = range(UNSEEN_SEED, UNSEEN_SEED + 20)
     preset = TaskPreset.load(task)  # turns and refined stages as the table was made
     refined = STAGES[task] if preset.refine is None else preset.refine
-    api = [run_public_api(task, "T", k, preset.turns, refined) for k in seeds]
+    api = [run_public_api(task, "T", k, preset.turns, refined, preset.in_hand) for k in seeds]
     checkpoints = {s: shipped(task, s) for s in STAGES[task]}
     evaluate_in_physics(
         task,
@@ -119,6 +120,7 @@ def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task, t
         out=tmp_path,
         turns=preset.turns,
         refine=preset.refine,
+        in_hand=preset.in_hand,
     )
     logged = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     evaluation = [e["success"] for e in sorted(logged, key=lambda e: e["seed"])]
