@@ -127,7 +127,7 @@ class NetworkPolicy:
 
     def _predict(self, stage: str, xyz: np.ndarray, rgb: np.ndarray) -> dict:
         t0 = time.perf_counter()
-        out = self.networks[stage].predict(xyz, rgb, 1, False)
+        out = self.networks[stage].predict(xyz, rgb, turns=1, refine=False)
         self.predict_s[stage].append(time.perf_counter() - t0)
         return out
 
