@@ -381,6 +381,32 @@ def physics_sweep(
     )
 
 
+def shipped_sweep(
+    name: str,
+    task: str,
+    grid: dict[str, list],
+    settings: tuple[str, ...],
+    episodes: int,
+    description: str,
+    turns: Callable[[Params], int] | None = None,
+    refine: Callable[[Params], tuple[str, ...]] | None = None,
+) -> Sweep:
+    """The shipped checkpoints of ``task`` (nothing trained) in physics with each cell's
+    test-time options: its ``turns`` of the scene, its stages to ``refine``."""
+    return physics_sweep(
+        name,
+        task,
+        grid,
+        lambda p: {},
+        settings=settings,
+        episodes=episodes,
+        train=False,
+        description=description,
+        turns=turns,
+        refine=refine,
+    )
+
+
 def synthetic_sweep(
     name: str,
     grid: dict[str, list],

@@ -4,7 +4,7 @@ pick alone or the pick and the place refined by registration onto their demos
 ``python sweeps/registration.py [--quick]``.
 """
 
-from riemann.sweep import main, physics_sweep
+from riemann.sweep import main, shipped_sweep
 
 REFINED = ["none", "pick", "pick+place"]
 
@@ -14,16 +14,14 @@ def stages(cell: str) -> tuple[str, ...]:
 
 
 def sweep(name: str, grid: list[str], settings: tuple[str, ...], episodes: int):
-    return physics_sweep(
+    return shipped_sweep(
         name,
         "mug_on_rack",
         {"refined": grid},
-        lambda p: {},
-        settings=settings,
-        episodes=episodes,
-        train=False,
+        settings,
+        episodes,
+        __doc__.split("\n\n")[0],
         refine=lambda p: stages(p["refined"]),
-        description=__doc__.split("\n\n")[0],
     )
 
 

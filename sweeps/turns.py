@@ -3,22 +3,20 @@ averaged over 1, 2, 4 or 8 turns of the scene (``riemann/policy/turns.py``), on 
 without retraining. ``python sweeps/turns.py [--quick]``.
 """
 
-from riemann.sweep import main, physics_sweep
+from riemann.sweep import main, shipped_sweep
 
 TURNS = [1, 2, 4, 8]
 
 
 def sweep(name: str, grid: list[int], settings: tuple[str, ...], episodes: int):
-    return physics_sweep(
+    return shipped_sweep(
         name,
         "plane_on_shelf",
         {"turns": grid},
-        lambda p: {},
-        settings=settings,
-        episodes=episodes,
-        train=False,
+        settings,
+        episodes,
+        __doc__.split("\n\n")[0],
         turns=lambda p: p["turns"],
-        description=__doc__.split("\n\n")[0],
     )
 
 
