@@ -224,7 +224,7 @@ def template_of_checkpoint(
     """The registration template of a checkpoint's training demos (its ``demos`` record:
     task, stage, setting, file names, under ``root``), in the region its policy covers."""
     from riemann.data.demo import demo_dir, read_demo
-    from riemann.policy import load_policy
+    from riemann.policy import policy_from_checkpoint
 
     ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
     record = ckpt.get("demos") if isinstance(ckpt, dict) else None
@@ -241,7 +241,7 @@ def template_of_checkpoint(
             f"{min(seeds)} --out {root}"
         )
     demos = [read_demo(folder / name) for name in record["files"]]
-    policy = load_policy(checkpoint)
+    policy = policy_from_checkpoint(ckpt, str(checkpoint))  # the file is read once
     policy.build_template([d.xyz for d in demos], [d.pose for d in demos])
     return policy.template
 
