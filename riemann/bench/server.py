@@ -16,7 +16,9 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -31,23 +33,39 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(checkpoints: dict[str, str], port: int, timeout: float = 120) -> subprocess.Popen:
-    """``python -m riemann.serve`` on ``port``, once its health endpoint answers."""
+@contextmanager
+def running_server(
+    checkpoints: dict[str, str], port: int, timeout: float = 120
+) -> Iterator[subprocess.Popen]:
+    """``python -m riemann.serve`` on ``port``, once its health endpoint answers; stopped on
+    leaving, killed if it does not stop within 30 s, whatever raised meanwhile."""
     args = [f"{s}={p}" for s, p in checkpoints.items()]
     proc = subprocess.Popen(
         [sys.executable, "-m", "riemann.serve", "--checkpoints", *args, "--port", str(port)],
         env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])},
     )
+    try:
+        _wait_for_health(proc, port, timeout)
+        yield proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _wait_for_health(proc: subprocess.Popen, port: int, timeout: float) -> None:
     deadline = time.time() + timeout
     while time.time() < deadline:
         if proc.poll() is not None:
             raise RuntimeError(f"the server exited with status {proc.returncode}")
         try:
             if requests.get(f"http://127.0.0.1:{port}/health", timeout=1).ok:
-                return proc
+                return
         except requests.ConnectionError:
             time.sleep(0.5)
-    proc.kill()
     raise TimeoutError(f"the server did not answer on port {port} within {timeout} s")
 
 
@@ -173,12 +191,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--out", type=Path, default=Path("results/bench/server.md"))
     args = ap.parse_args(argv)
     port = free_port()
-    server = start_server({args.stage: args.checkpoint}, port)
-    try:
+    with running_server({args.stage: args.checkpoint}, port):
         result = drive(f"http://127.0.0.1:{port}", args.stage, args.requests, args.clients)
-    finally:
-        server.terminate()
-        server.wait(30)
     text = report(result, args.checkpoint)
     write_text(args.out, text)
     print(text)
