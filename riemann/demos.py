@@ -86,6 +86,8 @@ def generate(
                 target["direction"],
                 env.meta(stage),
                 observation.target_mask,
+                observation.hand_mask,
+                observation.tcp_pose,
             )
             write_demo(paths[stage], demo)
 

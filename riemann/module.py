@@ -20,7 +20,6 @@ from riemann.data.demo import read_demo
 from riemann.geometry import geodesic_distance, rotation_angle
 from riemann.policy import LossConfig, PolicyOutput, policy_from_yaml
 from riemann.policy.config import build_config
-from riemann.policy.registration import CHECKPOINT_KEY
 
 
 def _plain(value: Any) -> Any:
@@ -69,21 +68,19 @@ class RiEMannModule(L.LightningModule):
         # needs no YAML file.
         checkpoint["policy"] = self.policy.name
         checkpoint["policy_config"] = _plain(self.policy.config.to_dict())
-        if self.policy.template is not None:
-            checkpoint[CHECKPOINT_KEY] = self.policy.template.state()
+        checkpoint.update(self.policy.template_state())
 
     def on_train_start(self) -> None:
         """The policy's constants from the training demos (RiEMann's anchor: constants in
         the gripper frame, so a sample's augmentation does not change them), then its
-        registration template from the demo files as recorded, when the data are files."""
+        registration templates from the demo files as recorded, when the data are files."""
         dataset = self.trainer.train_dataloader.dataset
         items = [dataset[i] for i in range(len(dataset))]
         pose = torch.stack([it["pose"] for it in items])
         self.policy.calibrate([it["xyz"] for it in items], pose)
         files = getattr(self.trainer.datamodule, "train_files", None)
         if files:
-            demos = [read_demo(f) for f in files]
-            self.policy.build_template([d.xyz for d in demos], [d.pose for d in demos])
+            self.policy.build_templates([read_demo(f) for f in files])
 
     def forward(self, batch: dict[str, Any]) -> PolicyOutput:
         return self.policy(batch["xyz"], batch["rgb"])

@@ -98,6 +98,13 @@ def load_stage_networks(task: str, checkpoints: dict[str, str | Path]) -> dict[s
     return out
 
 
+def corrects_hold(network: ScenePolicy, refined: bool, in_hand: bool) -> bool:
+    """Whether a stage's first prediction is moved by how the object sits in the hand
+    (:func:`~riemann.policy.registration.in_hand`): a refined stage, with ``in_hand``,
+    whose network learnt how its demonstrations held the object (its held template)."""
+    return refined and in_hand and network.held_template is not None
+
+
 class NetworkPolicy:
     """Trained networks in the stages they were given for, ``fallback`` in the others.
 
@@ -107,10 +114,10 @@ class NetworkPolicy:
     scene as observed, so that the loop keeps the camera's pace. In the stages of
     ``refine`` (None: every stage), a first prediction's pose is refined by the network's
     registration template when its checkpoint has one
-    (:mod:`riemann.policy.registration`), and in a stage that ``holds`` an earlier stage's
-    object, moved by how the object sits in the hand (:func:`~riemann.policy.registration.
-    in_hand`, with the earlier stage's template); the re-predictions read only the
-    direction. ``predict_s`` collects the time of every prediction, per stage.
+    (:mod:`riemann.policy.registration`), and with ``in_hand`` in a stage that starts with
+    the object in the hand, moved by how it sits there against the demonstrations' hold
+    (:func:`corrects_hold`); the re-predictions read only the direction. ``predict_s``
+    collects the time of every prediction, per stage.
     """
 
     def __init__(
@@ -119,10 +126,10 @@ class NetworkPolicy:
         fallback: Policy | None = None,
         turns: int = 1,
         refine: Collection[str] | None = None,
-        holds: dict[str, str] | None = None,
+        in_hand: bool = True,
     ):
         self.networks, self.fallback = networks, fallback
-        self.turns, self.refine, self.holds = turns, refine, holds or {}
+        self.turns, self.refine, self.in_hand = turns, refine, in_hand
         self.predict_s: dict[str, list[float]] = {stage: [] for stage in networks}
 
     def _predict(self, stage: str, xyz: np.ndarray, rgb: np.ndarray) -> dict:
@@ -137,12 +144,12 @@ class NetworkPolicy:
                 raise ValueError(f"no network for stage {stage!r} and no fallback policy")
             return self.fallback.act(stage, observation)
         t0 = time.perf_counter()
+        network = self.networks[stage]
         refine = self.refine is None or stage in self.refine
-        out = self.networks[stage].predict(observation.xyz, observation.rgb, self.turns, refine)
-        grasped = self.networks.get(self.holds.get(stage, ""))
-        if refine and grasped is not None and grasped.template is not None:
+        out = network.predict(observation.xyz, observation.rgb, self.turns, refine)
+        if corrects_hold(network, refine, self.in_hand):
             scene = observation.xyz[~observation.hand_mask]
-            held = in_hand(out["pose"], grasped.template, scene, observation.tcp_pose)
+            held = in_hand(out["pose"], network.held_template, scene, observation.tcp_pose)
             out["pose"] = held.pose
         self.predict_s[stage].append(time.perf_counter() - t0)
         if out["direction"] is None:
@@ -242,8 +249,8 @@ def evaluate_in_physics(
     :func:`riemann.sim.make` (e.g. ``{"instance": "flat"}``, a paper Table 6 mug).
     Each stage's first prediction averages ``turns`` turns of the scene and, in the stages
     of ``refine`` (None: every stage), is refined by its checkpoint's registration
-    template (:class:`NetworkPolicy`), and with ``in_hand`` a refined stage that holds an
-    earlier stage's object is moved by how the object sits in the hand.
+    template (:class:`NetworkPolicy`), and with ``in_hand`` a refined stage that starts
+    with the object in the hand is moved by how it sits there (:func:`corrects_hold`).
     """
     settings = list(settings)
     for s in settings:
@@ -264,12 +271,7 @@ def evaluate_in_physics(
         for s, n in networks.items()
         if (refine is None or s in refine) and n.policy.template is not None
     )
-    grasps = {s: networks.get(g) for s, g in TASK_CLASSES[task].holds.items()}
-    refined += [  # corrected by the held object's pose too (NetworkPolicy)
-        f"{s}:held"
-        for s in refined
-        if in_hand and grasps.get(s) and grasps[s].policy.template is not None
-    ]
+    refined += [f"{s}:held" for s in refined if corrects_hold(networks[s].policy, True, in_hand)]
     fingerprint = _fingerprint(task, networks, n_points, env_options, turns, refined)
     log = None if out is None else Path(out) / "episodes.jsonl"
     done = {}
@@ -287,7 +289,7 @@ def evaluate_in_physics(
             fallback=Expert(env),
             turns=turns,
             refine=refine,
-            holds=env.holds if in_hand else {},
+            in_hand=in_hand,
         )
         figure = None
         if figures is not None and k == seeds[0]:

@@ -45,11 +45,17 @@ def test_round_trip_without_direction(tmp_path):
     assert back.direction is None and back.target_mask is None
 
 
-def test_round_trip_of_the_target_mask(tmp_path):
+def test_round_trip_of_the_masks_and_the_hand_pose(tmp_path):
     demo = make_demo()
     demo.target_mask = np.arange(50) % 3 == 0
+    demo.hand_mask = np.arange(50) >= 45
+    demo.tcp_pose = np.eye(4)
+    demo.tcp_pose[:3, 3] = [0.1, -0.2, 0.4]
     back = read_demo(write_demo(tmp_path / "m.npz", demo))
     np.testing.assert_array_equal(back.target_mask, demo.target_mask)
+    np.testing.assert_array_equal(back.hand_mask, demo.hand_mask)
+    np.testing.assert_array_equal(back.tcp_pose, demo.tcp_pose)
+    np.testing.assert_array_equal(back.without_hand(), demo.xyz[:45])
 
 
 def rewrite(tmp_path, **changes):
@@ -86,6 +92,8 @@ def rewrite(tmp_path, **changes):
         ({"direction": np.array([1.0, 1.0, 0.0])}, "direction"),
         ({"target_mask": np.ones(49, bool)}, "target_mask"),
         ({"target_mask": np.ones(50, np.float32)}, "target_mask"),
+        ({"hand_mask": np.ones(51, bool)}, "hand_mask"),
+        ({"tcp_pose": np.diag([2.0, 1.0, 1.0, 1.0])}, "tcp_pose"),
     ],
 )
 def test_bad_files_name_file_and_field(tmp_path, changes, field):

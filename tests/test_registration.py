@@ -14,14 +14,16 @@ from riemann.module import RiEMannModule
 from riemann.policy import RiEMannPolicy, load_policy
 from riemann.policy.registration import (
     CHECKPOINT_KEY,
+    HELD_KEY,
     MAX_DISTANCE,
     RegistrationTemplate,
-    attach_template,
+    attach_templates,
     dominant_plane,
+    held_template,
     in_hand,
     local_points,
     main,
-    template_of_checkpoint,
+    templates_of_checkpoint,
 )
 
 GRASP = np.eye(4)
@@ -131,6 +133,37 @@ def test_the_refinement_is_equivariant_to_rigid_motions(template):
         np.testing.assert_allclose(turned, g @ base, atol=1e-8)
 
 
+def test_the_turn_that_fits_the_demos_wins_over_a_wrong_majority(template):
+    """refine_turns: five turns agree on a reading turned 120 degrees about the approach
+    axis, two are near the truth; registration keeps the two, refined, and the result
+    moves with the scene (float64)."""
+    from riemann.policy.turns import agreeing_poses, mean_pose
+
+    rng = np.random.default_rng(11)
+    cloud, truth = scene(rng, 0.4, tipped=True)
+    wrong = truth.copy()
+    wrong[:3, :3] = truth[:3, :3] @ Rotation.from_euler("z", 120, degrees=True).as_matrix()
+    candidates = np.array(
+        [moved(wrong, 3.0, 0.003, rng) for _ in range(5)]
+        + [moved(truth, 8.0, 0.005, rng) for _ in range(2)]
+    )
+    majority = mean_pose(candidates[agreeing_poses(candidates)])
+    assert geodesic_distance(template.refine(cloud, majority).pose, truth) > 1.0
+    result = template.refine_turns(cloud, candidates, majority)
+    assert result.accepted and geodesic_distance(result.pose, truth) < 0.03
+    g = np.eye(4)
+    g[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+    g[:3, 3] = rng.normal(size=3)
+    turned = template.refine_turns(cloud @ g[:3, :3].T + g[:3, 3], g @ candidates, g @ majority)
+    np.testing.assert_allclose(turned.pose, g @ result.pose, atol=1e-8)
+    one = template.refine_turns(cloud, candidates[5:6], majority)  # one turn: refine it
+    np.testing.assert_allclose(one.pose, template.refine(cloud, candidates[5]).pose, atol=1e-9)
+    sphere = rng.normal(size=(3000, 3))
+    sphere = 0.04 * sphere / np.linalg.norm(sphere, axis=1, keepdims=True) + truth[:3, 3]
+    none = template.refine_turns(sphere, candidates, majority)  # nothing fits: the average
+    assert not none.accepted and np.array_equal(none.pose, majority)
+
+
 def test_a_large_correction_or_a_poor_fit_keeps_the_prediction(template):
     rng = np.random.default_rng(4)
     cloud, truth = scene(rng, 0.2)
@@ -171,9 +204,11 @@ def test_fit_on_demo_files_builds_the_template_and_the_checkpoint_carries_it(tmp
     assert load_policy(path).template is None
     assert main([str(path), "--data", str(root)]) == 0
     policy = RiEMannPolicy.load(path)
-    expected = template_of_checkpoint(path, root)
+    expected = templates_of_checkpoint(path, root).template
     np.testing.assert_allclose(policy.template.points, expected.points, atol=1e-7)
     assert policy.template.radius == 0.15
+    assert policy.held_template is None  # a pick starts with an empty hand
+    assert HELD_KEY not in torch.load(path, weights_only=True)
 
     cloud, truth = scene(rng, 1.0, tipped=True)
     rgb = np.full_like(cloud, 0.5)
@@ -191,82 +226,150 @@ def test_a_checkpoint_without_its_demos_or_with_a_broken_template_is_named(tmp_p
     path = tmp_path / "bare.ckpt"
     torch.save(checkpoint, path)
     with pytest.raises(ValueError, match="bare.ckpt: no 'demos' record"):
-        template_of_checkpoint(path)
+        templates_of_checkpoint(path)
     checkpoint["demos"] = {"task": "mug_on_rack", "stage": "pick", "setting": "T"}
     checkpoint["demos"] |= {"seeds": [3, 4], "files": ["episode_000003.npz", "episode_000004.npz"]}
     torch.save(checkpoint, path)
     with pytest.raises(FileNotFoundError, match="--episodes 2 --seed 3 --out"):
-        template_of_checkpoint(path, tmp_path)
-    attach_template(path, template)
-    broken = torch.load(path, weights_only=True)
-    broken[CHECKPOINT_KEY]["points"] = torch.zeros(5, 2)
-    torch.save(broken, path)
-    with pytest.raises(ValueError, match=r"bare.ckpt: registration_template needs points \(M, 3\)"):
-        load_policy(path)
+        templates_of_checkpoint(path, tmp_path)
+    for key in (CHECKPOINT_KEY, HELD_KEY):
+        attach_templates(path, {CHECKPOINT_KEY: template.state(), HELD_KEY: template.state()})
+        broken = torch.load(path, weights_only=True)
+        broken[key]["points"] = torch.zeros(5, 2)
+        torch.save(broken, path)
+        with pytest.raises(ValueError, match=rf"bare.ckpt: {key} needs points \(M, 3\)"):
+            load_policy(path)
 
 
-def held_scene(rng, slip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The L held in the air by a hand at ``tcp``, ``slip`` (4, 4) from the demonstrated
-    grasp: the hand sits at ``slip`` in the grasp frame of the object."""
+def held_scene(rng, slip: np.ndarray, yaw: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The L held in the air by a hand at ``tcp`` (turned by ``yaw``), ``slip`` (4, 4)
+    from the grasp: the hand sits at ``slip`` in the grasp frame of the object."""
     tcp = np.eye(4)
-    tcp[:3, :3] = Rotation.from_euler("xyz", [2.8, 0.3, -1.1]).as_matrix()
+    tcp[:3, :3] = Rotation.from_euler("xyz", [2.8, 0.3, -1.1 + yaw]).as_matrix()
     tcp[:3, 3] = [0.1, 0.2, 0.45]
-    frame = tcp @ np.linalg.inv(slip)  # the object's grasp frame, where the demos' hand was
+    frame = tcp @ np.linalg.inv(slip)  # the object's grasp frame
     obj = frame @ np.linalg.inv(GRASP)
     points = object_points(rng)
-    points = points[points[:, 2] > 0.01]  # what the demos saw above the table
+    points = points[points[:, 2] > 0.01]  # what the hand does not hide
     return points @ obj[:3, :3].T + obj[:3, 3], tcp
 
 
-def test_a_held_object_that_turned_in_the_hand_moves_the_place_with_it(template):
-    """in_hand: the hand goes to pose @ slip, the place pose for the demonstrated grasp
-    moved by the slip found by registering the held object (the slip here has no depth)."""
+def slip_of(rotvec, shift) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix()
+    out[:3, 3] = shift
+    return out
+
+
+DEMO_SLIP = slip_of([0.0, 0.0, 0.14], [0.004, 0.0, 0.0])  # 8 degrees: the demos' hold
+
+
+def holding_demos(rng) -> list[Demo]:
+    """Place demos that start with the L in the hand, held at :data:`DEMO_SLIP`, the
+    hand's own points (``hand_mask``) around its TCP."""
+    demos = []
+    for yaw in (0.0, 2.0, 4.0):
+        cloud, tcp = held_scene(rng, DEMO_SLIP, yaw)
+        hand = tcp[:3, 3] + 0.01 * rng.normal(size=(300, 3))
+        xyz = np.concatenate([cloud, hand])
+        mask = np.r_[np.zeros(len(cloud), bool), np.ones(len(hand), bool)]
+        meta = {"holds": "pick"}
+        demos.append(Demo(xyz, np.full_like(xyz, 0.5), np.eye(4), None, meta, None, mask, tcp))
+    return demos
+
+
+@pytest.fixture(scope="module")
+def held() -> RegistrationTemplate:
+    return held_template(holding_demos(np.random.default_rng(8)), 0.15)
+
+
+def test_only_demos_that_hold_the_object_and_record_the_hand_make_a_held_template():
+    demos = holding_demos(np.random.default_rng(9))
+    template = held_template(demos, 0.15)
+    local = (demos[0].xyz[~demos[0].hand_mask] - demos[0].tcp_pose[:3, 3]) @ demos[0].tcp_pose[
+        :3, :3
+    ]
+    # In the hand's frame, without the hand: every template point lies on the object.
+    distance = np.linalg.norm(template.points[:, None] - local[None], axis=-1).min(1)
+    assert len(template.points) > 500 and distance.max() < 0.006
+    demos[1].meta = {}
+    assert held_template(demos, 0.15) is None  # a demo that starts with an empty hand
+    demos = holding_demos(np.random.default_rng(9))
+    demos[2].tcp_pose = None
+    assert held_template(demos, 0.15) is None  # a demo that does not record the hand
+
+
+def test_a_held_object_that_turned_in_the_hand_moves_the_place_with_it(held):
+    """in_hand: held at ``slip`` where the demos held it at DEMO_SLIP, the hand goes to
+    pose inv(DEMO_SLIP) slip; held as the demos held it, the pose stays."""
     rng = np.random.default_rng(6)
-    slip = np.eye(4)
-    slip[:3, :3] = Rotation.from_rotvec([0.05, -0.1, 0.25]).as_matrix()  # 16 degrees
-    slip[:3, 3] = [0.008, -0.005, 0.0]
-    cloud, tcp = held_scene(rng, slip)
+    slip = slip_of([0.05, -0.1, 0.25], [0.008, -0.005, 0.0])  # 16 degrees
+    cloud, tcp = held_scene(rng, slip, yaw=1.0)
     place = np.eye(4)
     place[:3, 3] = [0.3, -0.2, 0.6]
-    held = in_hand(place, template, cloud, tcp)
-    assert held.accepted and held.angle_deg == pytest.approx(15.7, abs=1.0)
-    # Near place @ slip, where the place itself is 16 degrees off.
-    assert geodesic_distance(held.pose, place @ slip) < 0.02
-    assert geodesic_distance(place, place @ slip) > 0.27
-    far = in_hand(place, template, cloud + [0.0, 0.0, 0.5], tcp)  # nothing in the hand
+    moved = in_hand(place, held, cloud, tcp)
+    expected = place @ np.linalg.inv(DEMO_SLIP) @ slip
+    assert moved.accepted and geodesic_distance(moved.pose, expected) < 0.02
+    assert geodesic_distance(place, expected) > 0.15  # the place itself is 11 degrees off
+    assert geodesic_distance(place @ slip, expected) > 0.1  # the whole slip counts it twice
+    cloud, tcp = held_scene(rng, DEMO_SLIP, yaw=3.0)
+    assert geodesic_distance(in_hand(place, held, cloud, tcp).pose, place) < 0.01
+    far = in_hand(place, held, cloud + [0.0, 0.0, 0.5], tcp)  # nothing in the hand
     assert not far.accepted and np.array_equal(far.pose, place)
 
 
-def test_a_place_network_is_corrected_by_the_picks_template_when_refined(template):
-    """NetworkPolicy moves a holding stage's pose by the earlier stage's template, on the
-    scene without the hand's points; not when that stage is not refined."""
+def test_a_place_network_is_corrected_by_its_held_template_when_refined(held):
+    """NetworkPolicy moves a holding stage's pose by its held template, on the scene
+    without the hand's points; not when that stage is not refined or in_hand is off."""
     from types import SimpleNamespace
 
     from riemann.rollout import NetworkPolicy
 
     rng = np.random.default_rng(7)
-    slip = np.eye(4)
-    slip[:3, :3] = Rotation.from_rotvec([0.0, 0.0, 0.3]).as_matrix()
-    cloud, tcp = held_scene(rng, slip)
+    cloud, tcp = held_scene(rng, slip_of([0.0, 0.0, 0.3], [0.0, 0.0, 0.0]))
     hand = tcp[:3, 3] + 0.01 * rng.normal(size=(300, 3))  # points on the fingers
     place = np.eye(4)
     place[:3, 3] = [0.3, -0.2, 0.6]
 
     class Stage:
-        def __init__(self, pose, template=None):
-            self.pose, self.template = pose, template
+        template = None
+
+        def __init__(self, pose, held_template=None):
+            self.pose, self.held_template = pose, held_template
 
         def predict(self, xyz, rgb, turns=1, refine=True):
             return {"pose": self.pose.copy(), "direction": None, "saliency_point": np.zeros(3)}
 
-    networks = {"pick": Stage(np.eye(4), template), "place": Stage(place)}
+    networks = {"pick": Stage(np.eye(4)), "place": Stage(place, held)}
     observation = SimpleNamespace(
         xyz=np.concatenate([cloud, hand]),
         rgb=np.zeros((len(cloud) + len(hand), 3)),
         hand_mask=np.r_[np.zeros(len(cloud), bool), np.ones(len(hand), bool)],
         tcp_pose=tcp,
     )
-    expected = in_hand(place, template, cloud, tcp).pose
-    for refine, pose in ((None, expected), (["pick"], place)):
-        policy = NetworkPolicy(networks, refine=refine, holds={"place": "pick"})
+    expected = in_hand(place, held, cloud, tcp).pose
+    assert geodesic_distance(expected, place) > 0.1
+    for refine, on, pose in ((None, True, expected), (["pick"], True, place), (None, False, place)):
+        policy = NetworkPolicy(networks, refine=refine, in_hand=on)
         np.testing.assert_allclose(policy.act("place", observation).pose, pose, atol=1e-9)
+
+
+def test_a_holding_stage_carries_its_held_template_in_the_checkpoint(tmp_path):
+    """The CLI writes the held object's template of place demos into their checkpoint."""
+    root = tmp_path / "data"
+    folder = demo_dir(root, "mug_on_rack", "place", "T")
+    files = [f"episode_{i:06d}.npz" for i in range(3)]
+    demos = holding_demos(np.random.default_rng(10))
+    for name, demo in zip(files, demos, strict=True):
+        write_demo(folder / name, demo)
+    module = RiEMannModule("conf/model/cpu.yaml", {"r1": 0.15})
+    checkpoint = {
+        "state_dict": module.state_dict(),
+        "demos": {"task": "mug_on_rack", "stage": "place", "setting": "T", "files": files},
+    }
+    module.on_save_checkpoint(checkpoint)
+    path = tmp_path / "place.ckpt"
+    torch.save(checkpoint, path)
+    assert main([str(path), "--data", str(root)]) == 0
+    expected = held_template(demos, 0.15)
+    np.testing.assert_allclose(load_policy(path).held_template.points, expected.points, atol=1e-6)

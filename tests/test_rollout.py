@@ -112,6 +112,8 @@ def test_a_new_version_of_the_task_other_turns_or_refined_stages_do_not_resume_o
 class CountingTurns:
     """A stand-in network that records the turns and the refinement of each prediction."""
 
+    held_template = None  # its stages start with an empty hand
+
     def __init__(self, direction):
         self.direction, self.turns, self.refined = direction, [], []
 

@@ -79,18 +79,17 @@ def run_public_api(
     """One episode with nothing but RiEMannPolicy.load, riemann.sim.make, execute and
     registration's in_hand, each stage's first prediction averaged over ``turns`` turns
     of the scene and refined in the stages of ``refined``; with ``held``, a stage that
-    holds an earlier one's object is moved by how it sits in the hand, found without the
-    hand's points."""
+    starts with the object in the hand is moved by how it sits there against the
+    demonstrations' hold, found without the hand's points."""
     policies = {s: RiEMannPolicy.load(shipped(task, s)) for s in STAGES[task]}
     env = make(task, setting, seed)
     for stage in env.stages:
         policy, refine = policies[stage], stage in refined
         cloud = env.observe_labelled()
         out = policy.predict(cloud.xyz, cloud.rgb, turns=turns, refine=refine)
-        grasped = policies.get(env.holds.get(stage, ""))
-        if held and refine and grasped is not None and grasped.template is not None:
+        if held and refine and policy.held_template is not None:
             scene = cloud.xyz[~np.isin(cloud.ids, list(env.hand_ids()))]
-            out["pose"] = in_hand(out["pose"], grasped.template, scene, env.tcp_pose()).pose
+            out["pose"] = in_hand(out["pose"], policy.held_template, scene, env.tcp_pose()).pose
         direction = out["direction"]
         if stage == "turn":
 

@@ -34,6 +34,10 @@ def test_cli_writes_readable_demos_for_every_stage(tmp_path, capsys):
     assert 500 < pick.target_mask.sum() < 2500 and 500 < place.target_mask.sum() < 2500
     mug = pick.xyz[pick.target_mask]
     assert np.ptp(mug, axis=0).max() < 0.25  # one object, not points strewn over the table
+    # The place starts with the mug in the hand: the hand's points lie around its TCP.
+    assert place.meta["holds"] == "pick" and "holds" not in pick.meta
+    hand = place.xyz[place.hand_mask] - place.tcp_pose[:3, 3]
+    assert place.hand_mask.sum() > 100 and np.linalg.norm(hand, axis=1).max() < 0.2
     assert "wrote 2 demonstration files" in capsys.readouterr().out
 
 

@@ -21,11 +21,10 @@ evaluation:
   turns: 8  # each stage's first prediction averages 8 turns of the scene
   # then registration onto the demos refines its pose (riemann/policy/registration.py)
   refine: [pick, place]
-  # The place is not moved by how the mug sits in the hand (in_hand): the place demos'
-  # targets already include their own slip (about D_geo 0.02), so that correcting for the
-  # whole slip counts it twice: T place D_geo median 0.019 -> 0.030, successes 89 -> 87 of
-  # 100 (NP's place D_geo 0.157 -> 0.108).
-  in_hand: false
+  # and the place is moved by how the mug sits in the hand against how it sat in the place
+  # demos' (in_hand, the default; riemann/policy/registration.py). Against the grasp's pose
+  # instead, the demos' own slip (D_geo about 0.02) was counted twice: T place D_geo median
+  # 0.019 -> 0.030 and 89 -> 87 successes of 100.
 baselines:  # python -m riemann.reproduce --task mug_on_rack --policy NAME: same demos and seeds
   pointnet2:  # the non-equivariant PointNet++ baseline, trained with SE(3) augmentation
     pick: conf/recipe/pointnet2.yaml

@@ -9,6 +9,10 @@ A file holds
 * ``direction``: (3,) float64 unit vector, only for articulated tasks,
 * ``target_mask``: (N,) bool, optional, the points on the target object (the simulator's
   segmentation; ``riemann.demos`` writes it, for the target-colour augmentation),
+* ``hand_mask``: (N,) bool, optional, the points on the robot's own hand, and
+  ``tcp_pose``: (4, 4) float64, optional, the hand's pose when the scene was observed (the
+  robot knows both; a stage that starts with an object in the hand, ``meta["holds"]``,
+  learns from them how the demonstrations held it, :mod:`riemann.policy.registration`),
 * ``meta``: a 0-d string array holding JSON (task, stage, setting, seed, objects, ...).
 
 Files live under ``<root>/<task>/<stage>/<setting>/`` and are written atomically.
@@ -20,6 +24,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +35,7 @@ from riemann.files import atomic_write
 from riemann.geometry import rigid_transform_error
 
 REQUIRED_KEYS = ("xyz", "rgb", "pose", "meta")
+OPTIONAL_KEYS = ("direction", "target_mask", "hand_mask", "tcp_pose")
 
 
 class DemoFormatError(ValueError):
@@ -46,6 +52,13 @@ class Demo:
     direction: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
     target_mask: np.ndarray | None = None
+    hand_mask: np.ndarray | None = None
+    tcp_pose: np.ndarray | None = None
+
+    def without_hand(self) -> np.ndarray:
+        """(M, 3): the scene's points that are not the hand's (all of them without a
+        ``hand_mask``)."""
+        return self.xyz if self.hand_mask is None else self.xyz[~self.hand_mask]
 
 
 def validate_demo(demo: Demo, source: str = "demo", min_points: int = 1) -> Demo:
@@ -71,10 +84,8 @@ def validate_demo(demo: Demo, source: str = "demo", min_points: int = 1) -> Demo
         raise fail("rgb", f"has {len(rgb)} rows but xyz has {len(xyz)}")
     if rgb.size and (rgb.min() < 0 or rgb.max() > 1):
         raise fail("rgb", f"must lie in [0, 1], got range [{rgb.min():.3g}, {rgb.max():.3g}]")
-    pose = np.asarray(demo.pose, dtype=np.float64)
-    why = rigid_transform_error(pose)
-    if why is not None:
-        raise fail("pose", f"must be a rigid 4x4 transform: {why}")
+    pose = _rigid(demo.pose, "pose", fail)
+    tcp = None if demo.tcp_pose is None else _rigid(demo.tcp_pose, "tcp_pose", fail)
     direction = None
     if demo.direction is not None:
         direction = np.asarray(demo.direction, dtype=np.float64)
@@ -85,17 +96,34 @@ def validate_demo(demo: Demo, source: str = "demo", min_points: int = 1) -> Demo
             raise fail("direction", f"must be a unit vector, got norm {norm:.4f}")
     if not isinstance(demo.meta, dict):
         raise fail("meta", f"must be a dict, got {type(demo.meta).__name__}")
-    mask = None
-    if demo.target_mask is not None:
-        mask = np.asarray(demo.target_mask)
-        if mask.dtype != bool or mask.shape != (len(xyz),):
-            raise fail(
-                "target_mask",
-                f"must be a bool array of shape ({len(xyz)},), got {mask.dtype} {mask.shape}",
-            )
+    masks = {}
+    for name in ("target_mask", "hand_mask"):
+        mask = getattr(demo, name)
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != bool or mask.shape != (len(xyz),):
+                raise fail(
+                    name,
+                    f"must be a bool array of shape ({len(xyz)},), got {mask.dtype} {mask.shape}",
+                )
+        masks[name] = mask
     return Demo(
-        xyz.astype(np.float32), rgb.astype(np.float32), pose, direction, dict(demo.meta), mask
+        xyz.astype(np.float32),
+        rgb.astype(np.float32),
+        pose,
+        direction,
+        dict(demo.meta),
+        tcp_pose=tcp,
+        **masks,
     )
+
+
+def _rigid(value: Any, name: str, fail: Callable[[str, str], Exception]) -> np.ndarray:
+    pose = np.asarray(value, dtype=np.float64)
+    why = rigid_transform_error(pose)
+    if why is not None:
+        raise fail(name, f"must be a rigid 4x4 transform: {why}")
+    return pose
 
 
 def write_demo(path: str | os.PathLike, demo: Demo) -> Path:
@@ -108,10 +136,9 @@ def write_demo(path: str | os.PathLike, demo: Demo) -> Path:
         "pose": demo.pose,
         "meta": np.array(json.dumps(demo.meta, sort_keys=True)),
     }
-    if demo.direction is not None:
-        arrays["direction"] = demo.direction
-    if demo.target_mask is not None:
-        arrays["target_mask"] = demo.target_mask
+    for name in OPTIONAL_KEYS:
+        if getattr(demo, name) is not None:
+            arrays[name] = getattr(demo, name)
     with atomic_write(path, binary=True) as f:
         np.savez_compressed(f, **arrays)
     return path
@@ -139,7 +166,7 @@ def read_demo(path: str | os.PathLike, min_points: int = 1) -> Demo:
     except json.JSONDecodeError as e:
         raise DemoFormatError(f"{path}: meta is not valid JSON ({e})") from e
     demo = Demo(
-        data["xyz"], data["rgb"], data["pose"], data.get("direction"), meta, data.get("target_mask")
+        data["xyz"], data["rgb"], data["pose"], meta=meta, **{k: data.get(k) for k in OPTIONAL_KEYS}
     )
     return validate_demo(demo, source=str(path), min_points=min_points)
 

@@ -17,6 +17,7 @@ returns translation, rotation, pose, direction and its heat map's point, and:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -25,9 +26,15 @@ import torch
 from torch import nn
 
 from riemann.data.batch import check_cloud
+from riemann.data.demo import Demo
 from riemann.data.pointcloud import crop_to_cube, preprocess_cloud
 from riemann.policy.config import LossConfig
-from riemann.policy.registration import CHECKPOINT_KEY, RegistrationTemplate
+from riemann.policy.registration import (
+    CHECKPOINT_KEY,
+    HELD_KEY,
+    RegistrationTemplate,
+    held_template,
+)
 from riemann.policy.turns import average_turns, scene_turns, turn
 
 
@@ -38,6 +45,7 @@ class ScenePolicy(nn.Module):
     config_class: type
     teacher_forcing: bool = False
     template: RegistrationTemplate | None = None  # set by training or the checkpoint
+    held_template: RegistrationTemplate | None = None  # a stage that starts holding its object
     REGISTRATION_RADIUS = 0.16  # metres around the target, for a policy without r1
 
     @classmethod
@@ -53,8 +61,9 @@ class ScenePolicy(nn.Module):
         prefix = "policy."
         weights = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
         policy.load_state_dict(policy.upgrade_weights(weights))
-        if CHECKPOINT_KEY in ckpt:
-            policy.template = RegistrationTemplate.from_state(ckpt[CHECKPOINT_KEY], source)
+        for attribute, key in (("template", CHECKPOINT_KEY), ("held_template", HELD_KEY)):
+            if key in ckpt:
+                setattr(policy, attribute, RegistrationTemplate.from_state(ckpt[key], source, key))
         return policy.eval()
 
     def registration_region(self) -> tuple[np.ndarray, float]:
@@ -62,10 +71,19 @@ class ScenePolicy(nn.Module):
         template covers: the target's origin and ``r1`` when the config has one."""
         return np.zeros(3), float(getattr(self.config, "r1", self.REGISTRATION_RADIUS))
 
-    def build_template(self, clouds: list[np.ndarray], poses: list[np.ndarray]) -> None:
-        """The registration template of the training demos (raw clouds, target poses)."""
+    def build_templates(self, demos: Sequence[Demo]) -> None:
+        """The registration template of the training demos and, for a stage that starts
+        with the object in the hand, the held object's (:mod:`riemann.policy.registration`)."""
         centre, radius = self.registration_region()
-        self.template = RegistrationTemplate.from_demos(clouds, poses, radius, centre)
+        self.template = RegistrationTemplate.from_demos(
+            [d.xyz for d in demos], [d.pose for d in demos], radius, centre
+        )
+        self.held_template = held_template(demos, radius)
+
+    def template_state(self) -> dict[str, dict[str, torch.Tensor]]:
+        """The checkpoint entries of the templates the policy has."""
+        entries = {CHECKPOINT_KEY: self.template, HELD_KEY: self.held_template}
+        return {key: t.state() for key, t in entries.items() if t is not None}
 
     def training_loss(
         self,
@@ -110,9 +128,10 @@ class ScenePolicy(nn.Module):
         (fixed turns), each turn predicted in one batch and turned back, and the largest
         agreeing set averaged (:mod:`riemann.policy.turns`): steadier, and slower by
         about that factor. With ``refine`` and a registration template, the pose is then
-        corrected by registering the scene near it onto the demonstrations'
-        (:mod:`riemann.policy.registration`); the direction and the heat map's point are
-        kept.
+        corrected by registering the scene near it onto the demonstrations', and with
+        turns, each turn's pose is, and the reading that fits them best is kept
+        (:meth:`~riemann.policy.registration.RegistrationTemplate.refine_turns`); the
+        direction and the heat map's point are kept.
         """
         check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
         scene = xyz = np.asarray(xyz, dtype=np.float64)
@@ -137,8 +156,10 @@ class ScenePolicy(nn.Module):
             saliency_point=_numpy(out.saliency_point),
             direction=None if out.direction is None else _numpy(out.direction),
         )
+        turn_poses = prediction.pop("turn_poses")
         if refine and self.template is not None:
-            prediction["pose"] = self.template.refine(scene, prediction["pose"]).pose
+            refined = self.template.refine_turns(scene, turn_poses, prediction["pose"])
+            prediction["pose"] = refined.pose
         return prediction
 
 

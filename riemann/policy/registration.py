@@ -30,14 +30,20 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import open3d as o3d
 import torch
 from scipy.spatial.transform import Rotation
 
+from riemann.data.demo import Demo
 from riemann.data.pointcloud import voxel_downsample
 from riemann.files import atomic_write
+from riemann.policy.turns import agreement, mean_pose
+
+if TYPE_CHECKING:
+    from riemann.policy.contract import ScenePolicy
 
 VOXEL = 0.004  # metres: both sides are thinned to this grid
 PLANE_DISTANCE = 0.008  # metres from the dominant plane that count as on it
@@ -49,6 +55,7 @@ MAX_ANGLE_DEG = 40.0
 MAX_DISTANCE = 0.03
 HELD_MAX_ANGLE_DEG = 60.0  # an object turns further in the hand than a network errs
 CHECKPOINT_KEY = "registration_template"
+HELD_KEY = "held_template"
 
 
 def dominant_plane(points: np.ndarray, iterations: int = PLANE_DRAWS) -> np.ndarray:
@@ -167,6 +174,29 @@ class RegistrationTemplate:
         refined[:3, 3] += approach * float(approach @ (pose[:3, 3] - refined[:3, 3]))
         return Refinement(refined, fitness, angle, distance, True)
 
+    def refine_turns(
+        self, xyz: np.ndarray, candidates: np.ndarray, fallback: np.ndarray
+    ) -> Refinement:
+        """The poses several turns of one scene predicted (``candidates`` (K, 4, 4),
+        :mod:`riemann.policy.turns`), verified by registration: each is refined, and the
+        accepted ones that agree with the best-fitting one are averaged. Without an
+        accepted one, ``fallback`` (the turns' own average) is refined.
+
+        The largest agreeing set of turns can be wrong together: on a tipped mug (NP) six
+        of eight turns read the handle on the wrong side (D_geo 1.98, fitting 30 % of the
+        points), where the two others, refined, fit 85 % and came within 0.01 of the
+        expert's grasp. The demonstrations decide which reading the scene supports.
+        """
+        if len(candidates) == 1:
+            return self.refine(xyz, candidates[0])
+        accepted = [r for r in (self.refine(xyz, c) for c in candidates) if r.accepted]
+        if not accepted:
+            return self.refine(xyz, fallback)
+        best = max(accepted, key=lambda r: r.fitness)  # ties: the earliest turn
+        poses = np.array([r.pose for r in accepted])
+        near = agreement(poses, best.pose[None])[:, 0]
+        return Refinement(mean_pose(poses[near]), best.fitness, best.angle_deg, best.distance, True)
+
     def state(self) -> dict[str, torch.Tensor]:
         """Tensors a weights-only checkpoint holds (:data:`CHECKPOINT_KEY`)."""
         return {
@@ -176,53 +206,70 @@ class RegistrationTemplate:
         }
 
     @classmethod
-    def from_state(cls, state: dict[str, torch.Tensor], source: str) -> RegistrationTemplate:
-        """The template of a checkpoint's :data:`CHECKPOINT_KEY`; errors name ``source``."""
+    def from_state(
+        cls, state: dict[str, torch.Tensor], source: str, key: str = CHECKPOINT_KEY
+    ) -> RegistrationTemplate:
+        """The template of a checkpoint's entry ``key``; errors name ``source`` and it."""
         try:
             points = state["points"].double().numpy()
             centre, radius = state["centre"].double().numpy(), float(state["radius"])
         except (KeyError, TypeError, AttributeError) as e:
-            raise ValueError(f"{source}: a malformed {CHECKPOINT_KEY} ({e!r})") from e
+            raise ValueError(f"{source}: a malformed {key} ({e!r})") from e
         if points.ndim != 2 or points.shape[1] != 3 or centre.shape != (3,) or radius <= 0:
             raise ValueError(
-                f"{source}: {CHECKPOINT_KEY} needs points (M, 3), centre (3,) and a radius > 0, "
+                f"{source}: {key} needs points (M, 3), centre (3,) and a radius > 0, "
                 f"got {tuple(points.shape)}, {tuple(centre.shape)}, {radius}"
             )
         return cls(points, centre, radius)
 
 
+def held_template(demos: Sequence[Demo], radius: float) -> RegistrationTemplate | None:
+    """The object in the hand as the demonstrations held it: each demo's scene without the
+    hand's points, in the frame of the hand (``tcp_pose``), within ``radius`` of it. None
+    unless every demo starts with an object in the hand (``meta["holds"]``) and records
+    its hand (``hand_mask``, ``tcp_pose``)."""
+    if not demos or not all(
+        d.meta.get("holds") and d.hand_mask is not None and d.tcp_pose is not None for d in demos
+    ):
+        return None
+    return RegistrationTemplate.from_demos(
+        [d.without_hand() for d in demos], [d.tcp_pose for d in demos], radius
+    )
+
+
 def in_hand(
-    pose: np.ndarray, grasp: RegistrationTemplate, xyz: np.ndarray, tcp: np.ndarray
+    pose: np.ndarray, held: RegistrationTemplate, xyz: np.ndarray, tcp: np.ndarray
 ) -> Refinement:
     """``pose``, predicted for an object held as the demonstrations held it, moved by how
-    it sits in the hand now.
+    it sits in the hand now against how it sat in theirs.
 
-    ``grasp`` is the template of the stage that grasped it (the object around its grasp
-    pose), ``xyz`` the scene without the hand's own points and ``tcp`` the hand's pose.
-    Registered there, the template gives the object's grasp frame N; the hand holds it at
-    inv(N) tcp from the demonstrated grasp, so the hand must go to pose inv(N) tcp. A
-    placed plane had turned 9-51 degrees in the hand after grasps 0.1 degrees from the
-    expert's (4 of 50 T places collided), which a place network looking at the shelf
-    cannot see.
+    ``held`` is the stage's :func:`held_template`, ``xyz`` the scene without the hand's
+    own points and ``tcp`` the hand's pose. Registered at the hand, the template gives the
+    frame N where the hand would be if it held the object as the demonstrations did; the
+    hand holds it at inv(N) tcp from there, so it must go to pose inv(N) tcp. A placed
+    plane had turned 9-51 degrees in the hand after grasps 0.1 degrees from the expert's
+    (4 of 50 T places collided), which a place network looking at the shelf cannot see.
+    The demonstrations' own hold is the reference, not the grasp's pose: the place demos
+    already include their usual slip (a mug's D_geo 0.02 in T), which a correction for the
+    whole slip from the grasp counted twice (mug T place D_geo median 0.019 -> 0.030).
     """
-    held = grasp.refine(xyz, tcp, HELD_MAX_ANGLE_DEG)
-    moved = pose @ np.linalg.inv(held.pose) @ tcp if held.accepted else pose
-    return Refinement(moved, held.fitness, held.angle_deg, held.distance, held.accepted)
+    found = held.refine(xyz, tcp, HELD_MAX_ANGLE_DEG)
+    moved = pose @ np.linalg.inv(found.pose) @ tcp if found.accepted else pose
+    return Refinement(moved, found.fitness, found.angle_deg, found.distance, found.accepted)
 
 
-def attach_template(checkpoint: str | Path, template: RegistrationTemplate) -> None:
-    """Write ``template`` into the training checkpoint ``checkpoint`` (atomically)."""
+def attach_templates(checkpoint: str | Path, entries: dict[str, dict]) -> None:
+    """Write a policy's template ``entries`` (``ScenePolicy.template_state``) into the
+    training checkpoint ``checkpoint`` (atomically)."""
     ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    ckpt[CHECKPOINT_KEY] = template.state()
+    ckpt.update(entries)
     with atomic_write(checkpoint, binary=True) as f:
         torch.save(ckpt, f)
 
 
-def template_of_checkpoint(
-    checkpoint: str | Path, root: str | Path = "data"
-) -> RegistrationTemplate:
-    """The registration template of a checkpoint's training demos (its ``demos`` record:
-    task, stage, setting, file names, under ``root``), in the region its policy covers."""
+def templates_of_checkpoint(checkpoint: str | Path, root: str | Path = "data") -> ScenePolicy:
+    """The checkpoint's policy with the templates of its training demos (its ``demos``
+    record: task, stage, setting, file names, under ``root``), in the region it covers."""
     from riemann.data.demo import demo_dir, read_demo
     from riemann.policy import policy_from_checkpoint
 
@@ -242,8 +289,8 @@ def template_of_checkpoint(
         )
     demos = [read_demo(folder / name) for name in record["files"]]
     policy = policy_from_checkpoint(ckpt, str(checkpoint))  # the file is read once
-    policy.build_template([d.xyz for d in demos], [d.pose for d in demos])
-    return policy.template
+    policy.build_templates(demos)
+    return policy
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -256,12 +303,17 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     for path in args.checkpoints:
         try:
-            template = template_of_checkpoint(path, args.data)
+            policy = templates_of_checkpoint(path, args.data)
         except (ValueError, FileNotFoundError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-        attach_template(path, template)
-        print(f"{path}: template of {len(template.points)} points, radius {template.radius} m")
+        attach_templates(path, policy.template_state())
+        held = policy.held_template
+        print(
+            f"{path}: template of {len(policy.template.points)} points, radius "
+            f"{policy.template.radius} m; "
+            + ("no held object" if held is None else f"held object of {len(held.points)} points")
+        )
     return 0
 
 

@@ -28,16 +28,22 @@ def scene_turns(count: int, seed: int = 0) -> np.ndarray:
     return np.concatenate([np.eye(3)[None], np.reshape(rest, (-1, 3, 3))])
 
 
+def agreement(
+    a: np.ndarray, b: np.ndarray, angle_deg: float = AGREE_DEG, distance: float = AGREE_M
+) -> np.ndarray:
+    """(A, B) bool: whether pose ``a[i]`` agrees with ``b[j]`` (poses (A, 4, 4), (B, 4, 4)):
+    within ``angle_deg`` of rotation and ``distance`` between their positions."""
+    cos = (np.einsum("aij,bij->ab", a[:, :3, :3], b[:, :3, :3]) - 1) / 2  # cos of the angle
+    apart = np.linalg.norm(a[:, None, :3, 3] - b[None, :, :3, 3], axis=-1)
+    return (cos >= np.cos(np.radians(angle_deg))) & (apart <= distance)
+
+
 def agreeing_poses(
     poses: np.ndarray, angle_deg: float = AGREE_DEG, distance: float = AGREE_M
 ) -> np.ndarray:
     """Indices of the largest set of ``poses`` (N, 4, 4) that agree with one of them
     (within ``angle_deg`` and ``distance``); ties go to the first, the scene as observed."""
-    R, t = poses[:, :3, :3], poses[:, :3, 3]
-    cos = (np.einsum("aij,bij->ab", R, R) - 1) / 2  # cos of the angle between R_a and R_b
-    near = (cos >= np.cos(np.radians(angle_deg))) & (
-        np.linalg.norm(t[:, None] - t[None], axis=-1) <= distance
-    )
+    near = agreement(poses, poses, angle_deg, distance)
     return np.flatnonzero(near[int(np.argmax(near.sum(1)))])
 
 
@@ -65,13 +71,15 @@ def average_turns(
 ) -> dict[str, np.ndarray | None]:
     """One prediction from those of the scene turned by each of ``rotations`` (K, 3, 3)
     about ``centre``: ``pose`` (K, 4, 4), ``saliency_point`` (K, 3) and ``direction``
-    (K, 3) are turned back to the world and averaged over :func:`agreeing_poses`. A single
-    turn (the identity) is returned as predicted."""
+    (K, 3) are turned back to the world and averaged over :func:`agreeing_poses`; the
+    turns' own poses, in the world, are ``turn_poses`` (K, 4, 4). A single turn (the
+    identity) is returned as predicted."""
     if len(rotations) == 1:
         return {
             "pose": pose[0],
             "direction": None if direction is None else direction[0],
             "saliency_point": saliency_point[0],
+            "turn_poses": pose,
         }
     back = rotations.transpose(0, 2, 1)
     shift = centre - back @ centre
@@ -80,7 +88,7 @@ def average_turns(
     poses[:, :3, 3] = np.einsum("kij,kj->ki", back, pose[:, :3, 3]) + shift
     points = np.einsum("kij,kj->ki", back, saliency_point) + shift
     keep = agreeing_poses(poses)
-    out = {"pose": mean_pose(poses[keep]), "direction": None}
+    out = {"pose": mean_pose(poses[keep]), "direction": None, "turn_poses": poses}
     out["saliency_point"] = points[keep].mean(0)
     if direction is not None:
         mean = np.einsum("kij,kj->ki", back, direction)[keep].mean(0)

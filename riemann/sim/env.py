@@ -166,11 +166,13 @@ class Env:
 
     def meta(self, stage: str) -> dict:
         """Demonstration metadata of ``stage``: task and its version, setting, seed,
-        instances and poses."""
+        instances and poses, and the earlier stage whose object it starts holding."""
+        held = {"holds": self.holds[stage]} if stage in self.holds else {}
         return {
             "task": self.task_name,
             "task_version": self.task.version,
             "stage": stage,
+            **held,
             "setting": self.setting,
             "seed": self.seed,
             "attempt": self.attempt,
