@@ -27,6 +27,7 @@ from tqdm import tqdm
 from riemann.files import write_json, write_text
 from riemann.metrics import count_failures, summary, wilson_interval
 from riemann.policy import ScenePolicy, policy_from_checkpoint
+from riemann.policy.registration import VERSION as REGISTRATION_VERSION
 from riemann.policy.registration import in_hand
 from riemann.policy.turns import scene_turns
 from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
@@ -197,7 +198,7 @@ def _fingerprint(
     if turns != 1:  # likewise
         parts.append(f"turns={turns}")
     if refined:  # likewise (old checkpoints have no registration template)
-        parts.append(f"refine={','.join(refined)}")
+        parts.append(f"refine@{REGISTRATION_VERSION}={','.join(refined)}")
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 

@@ -20,7 +20,9 @@ network, and it needs no segmentation: the dominant plane near the target (the t
 dropped from both, since where the table lies against the object is what changes between
 poses. A correction larger than :data:`MAX_ANGLE_DEG` or :data:`MAX_DISTANCE`, or one
 that fits too few points, is not trusted and the prediction is kept: ICP only mends a
-prediction that is already near (a heat map on the wrong peg stays wrong).
+prediction that is already near (a heat map on the wrong peg stays wrong). With several
+turns of the scene, each turn's pose is refined and the share of points it fits decides
+between their readings (:meth:`RegistrationTemplate.refine_turns`).
 """
 
 from __future__ import annotations
@@ -55,6 +57,9 @@ MAX_ANGLE_DEG = 40.0
 MAX_DISTANCE = 0.03
 HELD_MAX_ANGLE_DEG = 60.0  # an object turns further in the hand than a network errs
 CHECKPOINT_KEY = "registration_template"
+# 2: several turns' poses are each refined and the best-fitting reading kept (refine_turns);
+# 1 refined the turns' average. Evaluation logs of another version do not resume.
+VERSION = 2
 HELD_KEY = "held_template"
 
 
