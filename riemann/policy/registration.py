@@ -39,7 +39,7 @@ import open3d as o3d
 import torch
 from scipy.spatial.transform import Rotation
 
-from riemann.data.demo import Demo
+from riemann.data.demo import Demo, demo_dir, read_demo
 from riemann.data.pointcloud import voxel_downsample
 from riemann.files import atomic_write
 from riemann.policy.turns import agreement, mean_pose
@@ -275,8 +275,7 @@ def attach_templates(checkpoint: str | Path, entries: dict[str, dict]) -> None:
 def templates_of_checkpoint(checkpoint: str | Path, root: str | Path = "data") -> ScenePolicy:
     """The checkpoint's policy with the templates of its training demos (its ``demos``
     record: task, stage, setting, file names, under ``root``), in the region it covers."""
-    from riemann.data.demo import demo_dir, read_demo
-    from riemann.policy import policy_from_checkpoint
+    from riemann.policy import policy_from_checkpoint  # riemann.policy imports this module
 
     ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
     record = ckpt.get("demos") if isinstance(ckpt, dict) else None
