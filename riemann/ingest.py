@@ -4,7 +4,13 @@ Recordings: one sub-folder per demonstration, sorted by name, each with the scen
 ``cloud.npz``, ``cloud.ply``, ``cloud.pcd`` or an RGB-D ``capture.json``, see
 :mod:`riemann.data.clouds`) and ``target.json``, ``{"pose": 4x4 end-effector pose in the
 world frame, "direction": [x, y, z] (articulated tasks only)}``, the gripper's column 2
-its approach axis. ::
+its approach axis. A stage that starts with the object in the hand (a place) may also
+record the hand: ``"holds": "<the stage that grasped it>"`` and ``"tcp_pose": 4x4`` (the
+hand's pose when the scene was captured) in ``target.json``, and ``hand_mask.npy``, (N,)
+bool, the scene's points that are the robot's own, in the scene file's order (a point
+cloud file, not an RGB-D capture, whose fused order is ours). Its policy then learns
+how the demonstrations held the object and corrects the place for how the hand holds it
+now (:func:`riemann.policy.registration.in_hand`). ::
 
     python -m riemann.ingest --recordings my_rig/ --task mug_on_rack --stage pick --out data/
     python -m riemann.ingest --authors demo.npz --task mug_on_rack --stage pick --out data/
@@ -25,9 +31,10 @@ from tqdm import tqdm
 
 from riemann.data.authors import read_authors
 from riemann.data.clouds import CLOUD_SUFFIXES, read_cloud
-from riemann.data.demo import Demo, demo_dir, demo_filename, write_demo
+from riemann.data.demo import Demo, demo_dir, demo_filename, validate_demo, write_demo
 
 SCENE_NAMES = [f"cloud{s}" for s in CLOUD_SUFFIXES if s != ".json"] + ["capture.json"]
+HAND_MASK = "hand_mask.npy"
 
 
 def read_recording(folder: Path, task: str, stage: str) -> Demo:
@@ -41,14 +48,36 @@ def read_recording(folder: Path, task: str, stage: str) -> Demo:
     try:
         target = json.loads(target_file.read_text())
         pose = np.asarray(target["pose"], dtype=np.float64)
+        direction, tcp = (
+            None if target.get(k) is None else np.asarray(target[k], dtype=np.float64)
+            for k in ("direction", "tcp_pose")
+        )
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
         raise ValueError(
-            f'{target_file}: expected {{"pose": 4x4, "direction": [3] or absent}} ({e})'
+            f'{target_file}: expected {{"pose": 4x4, "direction": [3] or absent, '
+            f'"holds": stage or absent, "tcp_pose": 4x4 or absent}} ({e})'
         ) from e
-    direction = target.get("direction")
     xyz, rgb = read_cloud(scenes[0])
     meta = {"task": task, "stage": stage, "source": str(folder)}
-    return Demo(xyz, rgb, pose, None if direction is None else np.asarray(direction, float), meta)
+    if target.get("holds"):
+        meta["holds"] = str(target["holds"])
+    demo = Demo(
+        xyz, rgb, pose, direction, meta, hand_mask=_hand_mask(folder, scenes[0]), tcp_pose=tcp
+    )
+    return validate_demo(demo, str(folder))
+
+
+def _hand_mask(folder: Path, scene: Path) -> np.ndarray | None:
+    """The recording's ``hand_mask.npy``, if it has one, beside a point-cloud file."""
+    path = folder / HAND_MASK
+    if not path.is_file():
+        return None
+    if scene.suffix == ".json":
+        raise ValueError(f"{path}: a hand mask needs a point-cloud scene file, not {scene.name}")
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{path}: expected a .npy (N,) bool array ({e})") from e
 
 
 def ingest(demos: list[Demo], out: Path, task: str, stage: str, setting: str) -> list[Path]:

@@ -13,19 +13,34 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from riemann.data.clouds import read_cloud
 from riemann.files import write_json
 
+if TYPE_CHECKING:
+    from riemann.policy.registration import Refinement
+
 
 def prediction_json(prediction: dict, seconds: float) -> dict:
     """A :meth:`RiEMannPolicy.predict` result as plain JSON values."""
-    direction = prediction["direction"]
+    direction, held = prediction["direction"], prediction.get("in_hand")
     return {
         "pose": prediction["pose"].tolist(),
         "direction": None if direction is None else direction.tolist(),
         "saliency_point": prediction["saliency_point"].tolist(),
         "seconds": seconds,
+        "in_hand": None if held is None else _registration_json(held),
+    }
+
+
+def _registration_json(found: Refinement) -> dict:
+    """What the in-hand registration found, as plain JSON values."""
+    return {
+        "accepted": found.accepted,
+        "fitness": found.fitness,
+        "angle_deg": found.angle_deg,
+        "distance": found.distance,
     }
 
 

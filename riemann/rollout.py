@@ -28,7 +28,6 @@ from riemann.files import write_json, write_text
 from riemann.metrics import count_failures, summary, wilson_interval
 from riemann.policy import ScenePolicy, policy_from_checkpoint
 from riemann.policy.registration import VERSION as REGISTRATION_VERSION
-from riemann.policy.registration import in_hand
 from riemann.policy.turns import scene_turns
 from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
 from riemann.sim.runner import (
@@ -101,8 +100,9 @@ def load_stage_networks(task: str, checkpoints: dict[str, str | Path]) -> dict[s
 
 def corrects_hold(network: ScenePolicy, refined: bool, in_hand: bool) -> bool:
     """Whether a stage's first prediction is moved by how the object sits in the hand
-    (:func:`~riemann.policy.registration.in_hand`): a refined stage, with ``in_hand``,
-    whose network learnt how its demonstrations held the object (its held template)."""
+    (:func:`~riemann.policy.registration.in_hand`), as :meth:`ScenePolicy.predict` does
+    given the hand: a refined stage, with ``in_hand``, whose network learnt how its
+    demonstrations held the object (its held template)."""
     return refined and in_hand and network.held_template is not None
 
 
@@ -147,11 +147,10 @@ class NetworkPolicy:
         t0 = time.perf_counter()
         network = self.networks[stage]
         refine = self.refine is None or stage in self.refine
-        out = network.predict(observation.xyz, observation.rgb, self.turns, refine)
+        hand = {}
         if corrects_hold(network, refine, self.in_hand):
-            scene = observation.xyz[~observation.hand_mask]
-            held = in_hand(out["pose"], network.held_template, scene, observation.tcp_pose)
-            out["pose"] = held.pose
+            hand = {"tcp_pose": observation.tcp_pose, "hand_mask": observation.hand_mask}
+        out = network.predict(observation.xyz, observation.rgb, self.turns, refine, **hand)
         self.predict_s[stage].append(time.perf_counter() - t0)
         if out["direction"] is None:
             return Action(out["pose"])

@@ -8,7 +8,11 @@ need), and ``/docs`` describes the API. Endpoints:
 - ``GET /health``: ``{"status": "ok", "stages": [...], "queue_limit": n}``;
 - ``POST /predict/{stage}`` with ``{"xyz": [[x, y, z], ...], "rgb": [[r, g, b], ...]}``
   (world frame, metres; ``rgb`` in [0, 1] or 0-255, optional: grey) returns ``{"pose":
-  4x4, "direction": [3] or null, "saliency_point": [3], "seconds": s}``.
+  4x4, "direction": [3] or null, "saliency_point": [3], "seconds": s, "in_hand": ...}``.
+  A place also takes ``"tcp_pose"`` (4x4, the hand's pose) and ``"hand_mask"`` ((N,)
+  bool, the robot's own points): a stage whose checkpoint has a held template is then
+  moved by how the hand holds the object (:func:`riemann.policy.registration.in_hand`),
+  and ``"in_hand"`` says what that registration found (else null).
 
 Bad input gets a 4xx and a message that names the field, never a crash: 404 for a stage
 without a checkpoint, 422 for a body that is not such a cloud (wrong shape, NaN, empty, too
@@ -22,6 +26,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 from fastapi import FastAPI, HTTPException
 from pydantic import BaseModel, Field
 
@@ -33,6 +38,10 @@ class Cloud(BaseModel):
 
     xyz: list[list[float]] = Field(description="(N, 3) points, world frame, metres")
     rgb: list[list[float]] | None = Field(None, description="(N, 3) colours, [0, 1] or 0-255")
+    tcp_pose: list[list[float]] | None = Field(
+        None, description="4x4 pose of the hand: a place is corrected for how it holds the object"
+    )
+    hand_mask: list[bool] | None = Field(None, description="(N,) the robot's own points")
 
 
 def create_app(
@@ -77,7 +86,9 @@ def create_app(
             with locks[stage]:
                 t0 = time.perf_counter()
                 try:
-                    out = policies[stage].predict(xyz, rgb, turns, refine)
+                    out = policies[stage].predict(
+                        xyz, rgb, turns, refine, *_hand(cloud.tcp_pose, cloud.hand_mask)
+                    )
                 except ValueError as e:  # the policy's own checks: range, too few points
                     raise HTTPException(422, str(e)) from e
                 return prediction_json(out, time.perf_counter() - t0)
@@ -85,6 +96,15 @@ def create_app(
             slots[stage].release()
 
     return app
+
+
+def _hand(tcp_pose: list | None, hand_mask: list | None) -> tuple:
+    """The request's hand fields as arrays (None where absent); a ragged ``tcp_pose``
+    raises ValueError, which the caller answers with 422."""
+    return (
+        None if tcp_pose is None else np.asarray(tcp_pose, dtype=np.float64),
+        None if hand_mask is None else np.asarray(hand_mask, dtype=bool),
+    )
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -12,6 +12,7 @@ from riemann.data.clouds import write_cloud
 from riemann.data.demo import list_demos, read_demo
 from riemann.data.synthetic import synthetic_demo
 from riemann.ingest import main as ingest
+from riemann.policy.registration import held_template
 from riemann.predict import main as predict
 
 SHIPPED = "results/checkpoints/mug_on_rack/pick.ckpt"
@@ -65,6 +66,57 @@ def test_a_recording_without_its_target_is_named(tmp_path):
                 str(tmp_path),
             ]
         )
+
+
+def _ingest(recordings, out):
+    return ingest(
+        ["--recordings", str(recordings), "--task", "t", "--stage", "place", "--out", str(out)]
+    )
+
+
+def test_a_recording_of_the_hand_becomes_a_held_template(tmp_path):
+    """A place recorded with the hand (``holds``, ``tcp_pose``, ``hand_mask.npy``) keeps
+    it, so its policy learns how the demonstrations held the object."""
+    recordings = _recordings(tmp_path / "rig", 2)
+    for i, folder in enumerate(sorted(recordings.iterdir())):
+        target = json.loads((folder / "target.json").read_text())
+        tcp = np.eye(4)
+        tcp[:3, 3] = [0.1 * i, 0.0, 0.3]
+        target.update(holds="pick", tcp_pose=tcp.tolist())
+        (folder / "target.json").write_text(json.dumps(target))
+        np.save(folder / "hand_mask.npy", np.arange(512) < 40)
+    demos = [read_demo(p) for p in _ingest(recordings, tmp_path / "data")]
+    assert [d.meta["holds"] for d in demos] == ["pick", "pick"]
+    assert demos[1].tcp_pose[0, 3] == pytest.approx(0.1)
+    assert demos[0].hand_mask.sum() == 40 and len(demos[0].without_hand()) == 472
+    assert held_template(demos, radius=0.5) is not None
+
+
+@pytest.mark.parametrize(
+    "mask, error",
+    [
+        (np.ones(7, dtype=bool), r"take_00: hand_mask must be a bool array of shape \(512,\)"),
+        (np.zeros(512), r"take_00: hand_mask must be a bool array"),
+    ],
+)
+def test_a_bad_hand_mask_is_named(tmp_path, mask, error):
+    recordings = _recordings(tmp_path / "rig", 1)
+    np.save(recordings / "take_00" / "hand_mask.npy", mask)
+    with pytest.raises(ValueError, match=error):
+        _ingest(recordings, tmp_path / "data")
+    assert not (tmp_path / "data").exists()
+
+
+def test_a_bad_tcp_pose_is_named(tmp_path):
+    recordings = _recordings(tmp_path / "rig", 1)
+    target_file = recordings / "take_00" / "target.json"
+    target = json.loads(target_file.read_text())
+    target_file.write_text(json.dumps({**target, "tcp_pose": (2 * np.eye(4)).tolist()}))
+    with pytest.raises(ValueError, match=r"take_00: tcp_pose must be a rigid 4x4"):
+        _ingest(recordings, tmp_path / "data")
+    target_file.write_text(json.dumps({**target, "tcp_pose": [[1, 0], "x"]}))
+    with pytest.raises(ValueError, match=r"take_00/target.json: expected .*tcp_pose"):
+        _ingest(recordings, tmp_path / "data")
 
 
 def test_predict_answers_for_a_ply_file(tmp_path, capsys):

@@ -3,6 +3,8 @@ large corrections, and travels with the checkpoint."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
@@ -293,10 +295,17 @@ def test_only_demos_that_hold_the_object_and_record_the_hand_make_a_held_templat
     distance = np.linalg.norm(template.points[:, None] - local[None], axis=-1).min(1)
     assert len(template.points) > 500 and distance.max() < 0.006
     demos[1].meta = {}
-    assert held_template(demos, 0.15) is None  # a demo that starts with an empty hand
+    with pytest.warns(UserWarning, match="1 of 3 demos do not record the hand"):
+        assert held_template(demos, 0.15) is None  # a demo that starts with an empty hand
     demos = holding_demos(np.random.default_rng(9))
     demos[2].tcp_pose = None
-    assert held_template(demos, 0.15) is None  # a demo that does not record the hand
+    with pytest.warns(UserWarning, match="not corrected for how the hand holds it"):
+        assert held_template(demos, 0.15) is None  # a demo that does not record the hand
+    for demo in demos:
+        demo.meta = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert held_template(demos, 0.15) is None  # a pick's demos: nothing held, no warning
 
 
 def test_a_held_object_that_turned_in_the_hand_moves_the_place_with_it(held):
@@ -319,8 +328,9 @@ def test_a_held_object_that_turned_in_the_hand_moves_the_place_with_it(held):
 
 
 def test_a_place_network_is_corrected_by_its_held_template_when_refined(held):
-    """NetworkPolicy moves a holding stage's pose by its held template, on the scene
-    without the hand's points; not when that stage is not refined or in_hand is off."""
+    """predict given the hand (pose and points) moves a holding stage's pose by its held
+    template, on the scene without the hand's points, and NetworkPolicy gives it the
+    observed hand; not when the stage is not refined or in_hand is off."""
     from types import SimpleNamespace
 
     from riemann.rollout import NetworkPolicy
@@ -328,30 +338,39 @@ def test_a_place_network_is_corrected_by_its_held_template_when_refined(held):
     rng = np.random.default_rng(7)
     cloud, tcp = held_scene(rng, slip_of([0.0, 0.0, 0.3], [0.0, 0.0, 0.0]))
     hand = tcp[:3, 3] + 0.01 * rng.normal(size=(300, 3))  # points on the fingers
-    place = np.eye(4)
-    place[:3, 3] = [0.3, -0.2, 0.6]
+    xyz = np.concatenate([cloud, hand])
+    rgb = np.full_like(xyz, 0.5)
+    mask = np.r_[np.zeros(len(cloud), bool), np.ones(len(hand), bool)]
+    place = RiEMannModule("conf/model/cpu.yaml").policy.eval()  # untrained: some pose
+    place.held_template = held
+    plain = place.predict(xyz, rgb)["pose"]
+    expected = in_hand(plain, held, cloud, tcp).pose
+    assert geodesic_distance(expected, plain) > 0.1
+    out = place.predict(xyz, rgb, tcp_pose=tcp, hand_mask=mask)
+    np.testing.assert_allclose(out["pose"], expected, atol=1e-9)
+    assert out["in_hand"].accepted and out["in_hand"].fitness > 0.5
+    assert place.predict(xyz, rgb, refine=False, tcp_pose=tcp)["in_hand"] is None
 
-    class Stage:
-        template = None
-
-        def __init__(self, pose, held_template=None):
-            self.pose, self.held_template = pose, held_template
-
-        def predict(self, xyz, rgb, turns=1, refine=True):
-            return {"pose": self.pose.copy(), "direction": None, "saliency_point": np.zeros(3)}
-
-    networks = {"pick": Stage(np.eye(4)), "place": Stage(place, held)}
-    observation = SimpleNamespace(
-        xyz=np.concatenate([cloud, hand]),
-        rgb=np.zeros((len(cloud) + len(hand), 3)),
-        hand_mask=np.r_[np.zeros(len(cloud), bool), np.ones(len(hand), bool)],
-        tcp_pose=tcp,
-    )
-    expected = in_hand(place, held, cloud, tcp).pose
-    assert geodesic_distance(expected, place) > 0.1
-    for refine, on, pose in ((None, True, expected), (["pick"], True, place), (None, False, place)):
+    observation = SimpleNamespace(xyz=xyz, rgb=rgb, hand_mask=mask, tcp_pose=tcp)
+    networks = {"pick": place, "place": place}
+    for refine, on, pose in ((None, True, expected), (["pick"], True, plain), (None, False, plain)):
         policy = NetworkPolicy(networks, refine=refine, in_hand=on)
         np.testing.assert_allclose(policy.act("place", observation).pose, pose, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "hand, error",
+    [
+        ({"tcp_pose": 2 * np.eye(4)}, "tcp_pose must be a rigid 4x4 transform"),
+        ({"tcp_pose": np.eye(4), "hand_mask": np.ones(5, bool)}, r"hand_mask must be .* \(600,\)"),
+        ({"hand_mask": np.zeros(600, bool)}, "hand_mask without tcp_pose"),
+    ],
+)
+def test_predict_names_a_bad_hand(hand, error):
+    policy = RiEMannModule("conf/model/cpu.yaml").policy.eval()
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match=error):
+        policy.predict(0.2 * rng.random((600, 3)), rng.random((600, 3)), **hand)
 
 
 def test_a_holding_stage_carries_its_held_template_in_the_checkpoint(tmp_path):

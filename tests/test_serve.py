@@ -3,9 +3,13 @@ clients get poses, malformed requests a 4xx, and the server stays up."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from riemann.bench.server import MALFORMED, drive, free_port, running_server
+from riemann.geometry import geodesic_distance
 
 SHIPPED = {"pick": "results/checkpoints/mug_on_rack/pick.ckpt"}
+PLACE = "results/checkpoints/mug_on_rack/place.ckpt"
 
 
 def test_the_server_answers_concurrent_clients_and_refuses_bad_input():
@@ -18,3 +22,37 @@ def test_the_server_answers_concurrent_clients_and_refuses_bad_input():
     assert not bad, f"answered without a 4xx: {bad}"
     assert result["malformed"]["huge"] == 413 and result["malformed"]["unknown stage"] == 404
     assert result["alive_after"]
+
+
+def test_a_served_place_is_corrected_for_the_hand_it_is_given():
+    """A request with the hand's pose and points gets the place ``predict`` gives for
+    them, with what the in-hand registration found; a pick has nothing to correct."""
+    from fastapi.testclient import TestClient
+
+    from riemann.policy import load_policy
+    from riemann.serve import create_app
+
+    policy = load_policy(PLACE)
+    rng = np.random.default_rng(0)
+    tcp = np.eye(4)
+    tcp[:3, 3] = [0.2, 0.1, 0.35]
+    slip = np.eye(4)  # the mug turned 10 degrees in the hand against the demos' hold
+    slip[:2, :2] = [[np.cos(0.17), -np.sin(0.17)], [np.sin(0.17), np.cos(0.17)]]
+    held = policy.held_template.points @ (tcp @ slip)[:3, :3].T + (tcp @ slip)[:3, 3]
+    table = np.c_[rng.uniform(-0.4, 0.4, (1500, 2)), np.zeros(1500)]
+    fingers = tcp[:3, 3] + 0.01 * rng.normal(size=(50, 3))
+    xyz = np.concatenate([fingers, held, table])
+    rgb = rng.random(xyz.shape)
+    mask = np.arange(len(xyz)) < len(fingers)
+    body = {"xyz": xyz.tolist(), "rgb": rgb.tolist(), "tcp_pose": tcp.tolist()}
+    body["hand_mask"] = mask.tolist()
+    client = TestClient(create_app({**SHIPPED, "place": PLACE}))
+    place = client.post("/predict/place", json=body).json()
+    expected = policy.predict(xyz, rgb, tcp_pose=tcp, hand_mask=mask)
+    assert expected["in_hand"].accepted
+    plain = policy.predict(xyz, rgb)["pose"]
+    assert geodesic_distance(expected["pose"], plain) > 0.05
+    np.testing.assert_allclose(place["pose"], expected["pose"], atol=1e-6)
+    assert place["in_hand"]["accepted"] == expected["in_hand"].accepted
+    assert place["in_hand"]["fitness"] == expected["in_hand"].fitness
+    assert client.post("/predict/pick", json=body).json()["in_hand"] is None

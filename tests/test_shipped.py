@@ -14,7 +14,6 @@ from riemann import PolicyConfig, RiEMannPolicy
 from riemann.fit import main as fit_main
 from riemann.fit import preprocess_of
 from riemann.metrics import wilson_interval
-from riemann.policy.registration import in_hand
 from riemann.reproduce import TaskPreset
 from riemann.rollout import evaluate_in_physics
 from riemann.sim import STAGES, TASKS, make
@@ -76,20 +75,18 @@ def test_a_shipped_checkpoint_acts_in_physics(tmp_path):
 def run_public_api(
     task: str, setting: str, seed: int, turns: int, refined: tuple[str, ...], held: bool
 ) -> bool:
-    """One episode with nothing but RiEMannPolicy.load, riemann.sim.make, execute and
-    registration's in_hand, each stage's first prediction averaged over ``turns`` turns
-    of the scene and refined in the stages of ``refined``; with ``held``, a stage that
-    starts with the object in the hand is moved by how it sits there against the
-    demonstrations' hold, found without the hand's points."""
+    """One episode with nothing but RiEMannPolicy.load, riemann.sim.make and execute,
+    each stage's first prediction averaged over ``turns`` turns of the scene and refined
+    in the stages of ``refined``; with ``held``, given the hand's pose and points, so
+    that a stage that starts with the object in the hand is moved by how it sits there
+    against the demonstrations' hold."""
     policies = {s: RiEMannPolicy.load(shipped(task, s)) for s in STAGES[task]}
     env = make(task, setting, seed)
     for stage in env.stages:
         policy, refine = policies[stage], stage in refined
         cloud = env.observe_labelled()
-        out = policy.predict(cloud.xyz, cloud.rgb, turns=turns, refine=refine)
-        if held and refine and policy.held_template is not None:
-            scene = cloud.xyz[~np.isin(cloud.ids, list(env.hand_ids()))]
-            out["pose"] = in_hand(out["pose"], policy.held_template, scene, env.tcp_pose()).pose
+        hand = {"tcp_pose": env.tcp_pose(), "hand_mask": np.isin(cloud.ids, list(env.hand_ids()))}
+        out = policy.predict(cloud.xyz, cloud.rgb, turns, refine, **(hand if held else {}))
         direction = out["direction"]
         if stage == "turn":
 

@@ -78,6 +78,7 @@ def scene(seed: int, points: int = 8192) -> dict:
     return {"xyz": xyz.round(5).tolist(), "rgb": rng.uniform(0, 1, xyz.shape).round(3).tolist()}
 
 
+_CLOUD = [[0.01 * i, 0.0, 0.0] for i in range(100)]  # a valid cloud, for the hand's fields
 MALFORMED: dict[str, object] = {
     "not JSON": b"{not json",
     "not a cloud (a string)": "hello",
@@ -99,6 +100,14 @@ MALFORMED: dict[str, object] = {
     "a number": 42,
     "null": None,
     "xyz of nulls": {"xyz": [[None, None, None]] * 100},
+    "tcp_pose not rigid": {"xyz": _CLOUD, "tcp_pose": (2 * np.eye(4)).tolist()},
+    "tcp_pose ragged": {"xyz": _CLOUD, "tcp_pose": [[1.0, 0.0], [0.0]]},
+    "hand_mask of another length": {
+        "xyz": _CLOUD,
+        "tcp_pose": np.eye(4).tolist(),
+        "hand_mask": [True] * 3,
+    },
+    "hand_mask without tcp_pose": {"xyz": _CLOUD, "hand_mask": [False] * 100},
 }
 
 

@@ -28,12 +28,14 @@ from torch import nn
 from riemann.data.batch import check_cloud
 from riemann.data.demo import Demo
 from riemann.data.pointcloud import crop_to_cube, preprocess_cloud
+from riemann.geometry import rigid_transform_error
 from riemann.policy.config import LossConfig
 from riemann.policy.registration import (
     CHECKPOINT_KEY,
     HELD_KEY,
     RegistrationTemplate,
     held_template,
+    in_hand,
 )
 from riemann.policy.turns import average_turns, scene_turns, turn
 
@@ -119,8 +121,14 @@ class ScenePolicy(nn.Module):
 
     @torch.no_grad()
     def predict(
-        self, xyz: np.ndarray, rgb: np.ndarray, turns: int = 1, refine: bool = True
-    ) -> dict[str, np.ndarray | None]:
+        self,
+        xyz: np.ndarray,
+        rgb: np.ndarray,
+        turns: int = 1,
+        refine: bool = True,
+        tcp_pose: np.ndarray | None = None,
+        hand_mask: np.ndarray | None = None,
+    ) -> dict[str, Any]:
         """Pose (4x4), direction ((3,) or None) and the heat map's point ((3,): phi's
         saliency point for RiEMann) for one raw scene given as numpy arrays.
 
@@ -132,8 +140,15 @@ class ScenePolicy(nn.Module):
         turns, each turn's pose is, and the reading that fits them best is kept
         (:meth:`~riemann.policy.registration.RegistrationTemplate.refine_turns`); the
         direction and the heat map's point are kept.
+
+        With ``refine``, a held template and the hand's pose ``tcp_pose`` (a robot knows
+        it), the pose is moved by how the object sits in the hand against the
+        demonstrations' hold (:func:`~riemann.policy.registration.in_hand`, registered on
+        the scene without ``hand_mask``, (N,) bool, the robot's own points); ``"in_hand"``
+        then holds that registration (a :class:`Refinement`), else None.
         """
         check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
+        hand = _hand_points(xyz, tcp_pose, hand_mask)
         scene = xyz = np.asarray(xyz, dtype=np.float64)
         rgb = np.asarray(rgb, dtype=np.float64)
         config = self.config.preprocess
@@ -160,7 +175,32 @@ class ScenePolicy(nn.Module):
         if refine and self.template is not None:
             refined = self.template.refine_turns(scene, turn_poses, prediction["pose"])
             prediction["pose"] = refined.pose
+        prediction["in_hand"] = None
+        if refine and self.held_template is not None and tcp_pose is not None:
+            held = in_hand(prediction["pose"], self.held_template, scene[hand], tcp_pose)
+            prediction["pose"], prediction["in_hand"] = held.pose, held
         return prediction
+
+
+def _hand_points(
+    xyz: np.ndarray, tcp_pose: np.ndarray | None, hand_mask: np.ndarray | None
+) -> np.ndarray:
+    """The scene's points that are not the hand's, as a (N,) bool selection, after
+    checking the hand's fields (errors name them)."""
+    n = len(xyz)
+    if tcp_pose is not None and (why := rigid_transform_error(tcp_pose)) is not None:
+        raise ValueError(f"predict: tcp_pose must be a rigid 4x4 transform: {why}")
+    if hand_mask is None:
+        return np.ones(n, dtype=bool)
+    mask = np.asarray(hand_mask)
+    if mask.dtype != bool or mask.shape != (n,):
+        raise ValueError(
+            f"predict: hand_mask must be a bool array of shape ({n},), got {mask.dtype} "
+            f"{mask.shape}"
+        )
+    if tcp_pose is None:
+        raise ValueError("predict: hand_mask without tcp_pose; the hand's pose is needed too")
+    return ~mask
 
 
 def _numpy(t: torch.Tensor) -> np.ndarray:

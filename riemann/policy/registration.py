@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -232,10 +233,20 @@ def held_template(demos: Sequence[Demo], radius: float) -> RegistrationTemplate 
     """The object in the hand as the demonstrations held it: each demo's scene without the
     hand's points, in the frame of the hand (``tcp_pose``), within ``radius`` of it. None
     unless every demo starts with an object in the hand (``meta["holds"]``) and records
-    its hand (``hand_mask``, ``tcp_pose``)."""
-    if not demos or not all(
-        d.meta.get("holds") and d.hand_mask is not None and d.tcp_pose is not None for d in demos
-    ):
+    its hand (``hand_mask``, ``tcp_pose``); a warning when some say they hold an object
+    and not every one records it, since the place then goes uncorrected."""
+    recorded = [
+        bool(d.meta.get("holds")) and d.hand_mask is not None and d.tcp_pose is not None
+        for d in demos
+    ]
+    if not demos or not all(recorded):
+        if any(d.meta.get("holds") for d in demos):
+            warnings.warn(
+                f"{recorded.count(False)} of {len(demos)} demos do not record the hand "
+                "(meta 'holds', hand_mask and tcp_pose), though some hold the object: no "
+                "held template, so the stage is not corrected for how the hand holds it",
+                stacklevel=2,
+            )
         return None
     return RegistrationTemplate.from_demos(
         [d.without_hand() for d in demos], [d.tcp_pose for d in demos], radius
