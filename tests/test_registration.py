@@ -18,6 +18,7 @@ from riemann.policy.registration import (
     CHECKPOINT_KEY,
     HELD_KEY,
     MAX_DISTANCE,
+    Refinement,
     RegistrationTemplate,
     attach_templates,
     dominant_plane,
@@ -119,6 +120,10 @@ def test_a_near_prediction_of_a_pose_the_demos_never_showed_is_mended(template):
     assert np.abs(offset[:2]).max() < 0.002
     depth = result.pose[:3, 2] @ (result.pose[:3, 3] - prediction[:3, 3])
     assert depth == pytest.approx(0.0, abs=1e-12)
+    # without keep_depth (a place, whose template is the receiver) the depth is mended too
+    full = template.refine(cloud, prediction, keep_depth=False)
+    np.testing.assert_allclose(full.pose[:3, :3], result.pose[:3, :3], atol=1e-12)
+    assert np.linalg.norm(full.pose[:3, 3] - truth[:3, 3]) < 0.002
 
 
 def test_the_refinement_is_equivariant_to_rigid_motions(template):
@@ -356,6 +361,26 @@ def test_a_place_network_is_corrected_by_its_held_template_when_refined(held):
     for refine, on, pose in ((None, True, expected), (["pick"], True, plain), (None, False, plain)):
         policy = NetworkPolicy(networks, refine=refine, in_hand=on)
         np.testing.assert_allclose(policy.act("place", observation).pose, pose, atol=1e-9)
+
+
+def test_a_stage_that_holds_its_object_takes_the_registered_depth(held):
+    """The depth along the approach is the network's where the target object itself is
+    registered (a pick), the registration's where a place registers its receiver."""
+
+    class Recording:
+        def refine_turns(self, xyz, candidates, fallback, keep_depth=True):
+            self.keep_depth = keep_depth
+            return Refinement(fallback, 1.0, 0.0, 0.0, True)
+
+    policy = RiEMannModule("conf/model/cpu.yaml").policy.eval()
+    policy.template = Recording()
+    rng = np.random.default_rng(1)
+    xyz, rgb = 0.2 * rng.random((600, 3)), rng.random((600, 3))
+    policy.predict(xyz, rgb)
+    assert policy.template.keep_depth
+    policy.held_template = held
+    policy.predict(xyz, rgb)
+    assert not policy.template.keep_depth
 
 
 @pytest.mark.parametrize(

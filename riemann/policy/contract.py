@@ -173,7 +173,11 @@ class ScenePolicy(nn.Module):
         )
         turn_poses = prediction.pop("turn_poses")
         if refine and self.template is not None:
-            refined = self.template.refine_turns(scene, turn_poses, prediction["pose"])
+            # A place registers onto its receiver, the same in every scene, and the hold
+            # is in_hand's: the network's depth is kept only where the target object
+            # itself is registered, which new instances change (the module's note).
+            keep_depth = self.held_template is None
+            refined = self.template.refine_turns(scene, turn_poses, prediction["pose"], keep_depth)
             prediction["pose"] = refined.pose
         prediction["in_hand"] = None
         if refine and self.held_template is not None and tcp_pose is not None:

@@ -14,6 +14,11 @@ instance registers by its whole body, and a mug taller or shorter than the demos
 registered rim grasp 1-3 cm above or below the rim, where the network's heat map finds
 the rim itself. On the mug (20 episodes per setting) the full correction gave NI 13 / NP
 18 / ALL 6 successes, keeping the depth 20 / 18 / 10, and the network alone 18 / 17 / 9.
+A stage that starts with the object in the hand (a place) takes the registered depth too
+(``keep_depth=False``): its template is the receiver, the same rack or shelf in every
+scene, and how the hand holds the object is :func:`in_hand`'s to correct. The plane's
+place network put the hand 0.4-0.8 cm low over the shelf, whose rails leave 1.5 cm (a
+throwaway probe on NP scenes), and its placed planes collided on approach.
 
 Both sides are taken in a target frame, so the refinement is SE(3)-equivariant like the
 network, and it needs no segmentation: the dominant plane near the target (the table) is
@@ -32,6 +37,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -58,9 +64,11 @@ MAX_ANGLE_DEG = 40.0
 MAX_DISTANCE = 0.03
 HELD_MAX_ANGLE_DEG = 60.0  # an object turns further in the hand than a network errs
 CHECKPOINT_KEY = "registration_template"
-# 2: several turns' poses are each refined and the best-fitting reading kept (refine_turns);
-# 1 refined the turns' average. Evaluation logs of another version do not resume.
-VERSION = 2
+# 3: a stage that starts with the object in the hand takes the registered depth too
+# (ScenePolicy.predict); 2: several turns' poses are each refined and the best-fitting
+# reading kept (refine_turns); 1 refined the turns' average. Evaluation logs of another
+# version do not resume.
+VERSION = 3
 HELD_KEY = "held_template"
 
 
@@ -146,10 +154,15 @@ class RegistrationTemplate:
         return self._target
 
     def refine(
-        self, xyz: np.ndarray, pose: np.ndarray, max_angle_deg: float = MAX_ANGLE_DEG
+        self,
+        xyz: np.ndarray,
+        pose: np.ndarray,
+        max_angle_deg: float = MAX_ANGLE_DEG,
+        keep_depth: bool = True,
     ) -> Refinement:
         """``pose`` corrected by registering the scene ``xyz`` near it onto the template;
-        the prediction itself when the correction is not trusted (see the module)."""
+        the prediction itself when the correction is not trusted, and with ``keep_depth``
+        the network's depth along the approach (see the module)."""
         pose = np.asarray(pose, dtype=np.float64)
         observed = local_points(xyz, pose, self.centre, self.radius)
         if len(observed) < 10 or len(self.points) < 10:
@@ -176,12 +189,17 @@ class RegistrationTemplate:
         if not accepted:
             return Refinement(pose, fitness, angle, distance, False)
         refined = pose @ correction
-        approach = refined[:3, 2]  # the depth along it stays the network's (see the module)
-        refined[:3, 3] += approach * float(approach @ (pose[:3, 3] - refined[:3, 3]))
+        if keep_depth:
+            approach = refined[:3, 2]
+            refined[:3, 3] += approach * float(approach @ (pose[:3, 3] - refined[:3, 3]))
         return Refinement(refined, fitness, angle, distance, True)
 
     def refine_turns(
-        self, xyz: np.ndarray, candidates: np.ndarray, fallback: np.ndarray
+        self,
+        xyz: np.ndarray,
+        candidates: np.ndarray,
+        fallback: np.ndarray,
+        keep_depth: bool = True,
     ) -> Refinement:
         """The poses several turns of one scene predicted (``candidates`` (K, 4, 4),
         :mod:`riemann.policy.turns`), verified by registration: each is refined, and the
@@ -193,11 +211,12 @@ class RegistrationTemplate:
         points), where the two others, refined, fit 85 % and came within 0.01 of the
         expert's grasp. The demonstrations decide which reading the scene supports.
         """
+        refine = partial(self.refine, xyz, keep_depth=keep_depth)
         if len(candidates) == 1:
-            return self.refine(xyz, candidates[0])
-        accepted = [r for r in (self.refine(xyz, c) for c in candidates) if r.accepted]
+            return refine(candidates[0])
+        accepted = [r for r in map(refine, candidates) if r.accepted]
         if not accepted:
-            return self.refine(xyz, fallback)
+            return refine(fallback)
         best = max(accepted, key=lambda r: r.fitness)  # ties: the earliest turn
         poses = np.array([r.pose for r in accepted])
         near = agreement(poses, best.pose[None])[:, 0]
