@@ -5,9 +5,9 @@ A policy is a :class:`torch.nn.Module` with a ``config`` (whose ``preprocess`` s
 says how a raw scene is cropped, voxelised and sampled), a ``forward`` on clouds that
 returns translation, rotation, pose, direction and its heat map's point, and:
 
-- ``predict(xyz, rgb, turns, refine)`` on one raw numpy scene (here, shared), refined by
-  the checkpoint's registration template when it has one
-  (:mod:`riemann.policy.registration`);
+- ``predict(xyz, rgb, turns, refine, tcp_pose, hand_mask)`` on one raw numpy scene
+  (here, shared), refined by the checkpoint's registration template when it has one, and
+  given the hand, corrected for how it holds the object (:mod:`riemann.policy.registration`);
 - ``training_loss``, ``calibrate`` and ``parameter_groups`` for
   :class:`riemann.module.RiEMannModule` (declared here, given by each policy);
 - ``from_checkpoint(ckpt, source)`` and class attributes ``name`` (the ``policy`` key of
