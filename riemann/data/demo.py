@@ -101,11 +101,8 @@ def validate_demo(demo: Demo, source: str = "demo", min_points: int = 1) -> Demo
         mask = getattr(demo, name)
         if mask is not None:
             mask = np.asarray(mask)
-            if mask.dtype != bool or mask.shape != (len(xyz),):
-                raise fail(
-                    name,
-                    f"must be a bool array of shape ({len(xyz)},), got {mask.dtype} {mask.shape}",
-                )
+            if (why := mask_error(mask, len(xyz))) is not None:
+                raise fail(name, why)
         masks[name] = mask
     return Demo(
         xyz.astype(np.float32),
@@ -116,6 +113,13 @@ def validate_demo(demo: Demo, source: str = "demo", min_points: int = 1) -> Demo
         tcp_pose=tcp,
         **masks,
     )
+
+
+def mask_error(mask: np.ndarray, n: int) -> str | None:
+    """Why ``mask`` is not a per-point selection of ``n`` points, or None when it is one."""
+    if mask.dtype != bool or mask.shape != (n,):
+        return f"must be a bool array of shape ({n},), got {mask.dtype} {mask.shape}"
+    return None
 
 
 def _rigid(value: Any, name: str, fail: Callable[[str, str], Exception]) -> np.ndarray:

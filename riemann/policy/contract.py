@@ -26,7 +26,7 @@ import torch
 from torch import nn
 
 from riemann.data.batch import check_cloud
-from riemann.data.demo import Demo
+from riemann.data.demo import Demo, mask_error
 from riemann.data.pointcloud import crop_to_cube, preprocess_cloud
 from riemann.geometry import rigid_transform_error
 from riemann.policy.config import LossConfig
@@ -197,11 +197,8 @@ def _hand_points(
     if hand_mask is None:
         return np.ones(n, dtype=bool)
     mask = np.asarray(hand_mask)
-    if mask.dtype != bool or mask.shape != (n,):
-        raise ValueError(
-            f"predict: hand_mask must be a bool array of shape ({n},), got {mask.dtype} "
-            f"{mask.shape}"
-        )
+    if (why := mask_error(mask, n)) is not None:
+        raise ValueError(f"predict: hand_mask {why}")
     if tcp_pose is None:
         raise ValueError("predict: hand_mask without tcp_pose; the hand's pose is needed too")
     return ~mask
