@@ -30,7 +30,7 @@ import numpy as np
 from tqdm import tqdm
 
 from riemann.data.authors import read_authors
-from riemann.data.clouds import CLOUD_SUFFIXES, read_cloud
+from riemann.data.clouds import CLOUD_SUFFIXES, read_cloud, read_hand_mask
 from riemann.data.demo import Demo, demo_dir, demo_filename, validate_demo, write_demo
 
 SCENE_NAMES = [f"cloud{s}" for s in CLOUD_SUFFIXES if s != ".json"] + ["capture.json"]
@@ -70,14 +70,7 @@ def read_recording(folder: Path, task: str, stage: str) -> Demo:
 def _hand_mask(folder: Path, scene: Path) -> np.ndarray | None:
     """The recording's ``hand_mask.npy``, if it has one, beside a point-cloud file."""
     path = folder / HAND_MASK
-    if not path.is_file():
-        return None
-    if scene.suffix == ".json":
-        raise ValueError(f"{path}: a hand mask needs a point-cloud scene file, not {scene.name}")
-    try:
-        return np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as e:
-        raise ValueError(f"{path}: expected a .npy (N,) bool array ({e})") from e
+    return read_hand_mask(path, scene) if path.is_file() else None
 
 
 def ingest(demos: list[Demo], out: Path, task: str, stage: str, setting: str) -> list[Path]:

@@ -1,10 +1,14 @@
-"""``python -m riemann.predict --checkpoint CKPT --cloud FILE [--out pose.json] [--turns K]``:
-one pose.
+"""``python -m riemann.predict --checkpoint CKPT --cloud FILE [--out pose.json] [--turns K]
+[--tcp-pose TCP.json [--hand-mask MASK.npy]]``: one pose.
 
 ``FILE`` is a scene in the world frame: ``.npz`` (``xyz``, ``rgb``), ``.ply``, ``.pcd`` or
-an RGB-D capture description ``.json`` (:mod:`riemann.data.clouds`). Prints and writes
-``{"pose": 4x4, "direction": [3] or null, "saliency_point": [3], "seconds": s}``, where
-``seconds`` is the policy's time (pre-processing and networks, the file read excluded).
+an RGB-D capture description ``.json`` (:mod:`riemann.data.clouds`). A place that holds
+the object is corrected for how the hand holds it (``ScenePolicy.predict``) given the
+hand's pose, ``TCP.json`` (a 4x4 list), and, beside a point-cloud file, ``MASK.npy``
+((N,) bool, the robot's own points), the files a recording of the hand has
+(:mod:`riemann.ingest`). Prints and writes ``{"pose": 4x4, "direction": [3] or null,
+"saliency_point": [3], "seconds": s, "in_hand": {...} or null}``, where ``seconds`` is
+the policy's time (pre-processing and networks, the file read excluded).
 """
 
 from __future__ import annotations
@@ -15,8 +19,12 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from riemann.data.clouds import read_cloud
+import numpy as np
+
+from riemann.data.clouds import read_cloud, read_hand_mask
+from riemann.data.demo import mask_error
 from riemann.files import write_json
+from riemann.geometry import rigid_transform_error
 
 if TYPE_CHECKING:
     from riemann.policy.registration import Refinement
@@ -55,6 +63,24 @@ def add_refine_argument(parser: argparse.ArgumentParser | argparse._ArgumentGrou
     )
 
 
+def read_tcp_pose(path: Path) -> np.ndarray:
+    """The hand's pose from a JSON file of a 4x4 list."""
+    try:
+        pose = np.asarray(json.loads(path.read_text()), dtype=np.float64)
+    except (OSError, json.JSONDecodeError, TypeError, ValueError) as e:
+        raise ValueError(f"{path}: expected a JSON 4x4 list, the hand's pose ({e})") from e
+    if (why := rigid_transform_error(pose)) is not None:
+        raise ValueError(f"{path}: the hand's pose must be a rigid 4x4 transform: {why}")
+    return pose
+
+
+def _checked_mask(path: Path, cloud: Path, num_points: int) -> np.ndarray:
+    mask = read_hand_mask(path, cloud)
+    if (why := mask_error(mask, num_points)) is not None:
+        raise ValueError(f"{path}: the hand mask of {cloud.name} {why}")
+    return mask
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(
         prog="python -m riemann.predict", description=__doc__.split("\n\n")[0]
@@ -63,16 +89,21 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--cloud", type=Path, required=True)
     ap.add_argument("--out", type=Path, help="also write the JSON here")
     ap.add_argument("--turns", type=int, default=1, help="turns of the scene to average")
+    ap.add_argument("--tcp-pose", type=Path, help="JSON 4x4: the hand's pose, for a place")
+    ap.add_argument("--hand-mask", type=Path, help=".npy (N,) bool: the robot's own points")
     add_refine_argument(ap)
     args = ap.parse_args(argv)
+    if args.hand_mask is not None and args.tcp_pose is None:
+        ap.error("--hand-mask needs --tcp-pose: the hand's pose places its points")
     from riemann.policy import load_policy
 
     xyz, rgb = read_cloud(args.cloud)
+    tcp = None if args.tcp_pose is None else read_tcp_pose(args.tcp_pose)
+    mask = None if args.hand_mask is None else _checked_mask(args.hand_mask, args.cloud, len(xyz))
     policy = load_policy(args.checkpoint)
     t0 = time.perf_counter()
-    result = prediction_json(
-        policy.predict(xyz, rgb, args.turns, args.refine), time.perf_counter() - t0
-    )
+    prediction = policy.predict(xyz, rgb, args.turns, args.refine, tcp_pose=tcp, hand_mask=mask)
+    result = prediction_json(prediction, time.perf_counter() - t0)
     print(json.dumps(result, indent=2))
     if args.out is not None:
         write_json(args.out, result)

@@ -8,14 +8,17 @@ import json
 import numpy as np
 import pytest
 
-from riemann.data.clouds import write_cloud
+from riemann.data.clouds import read_cloud, write_cloud
 from riemann.data.demo import list_demos, read_demo
 from riemann.data.synthetic import synthetic_demo
 from riemann.ingest import main as ingest
 from riemann.policy.registration import held_template
 from riemann.predict import main as predict
 
+from .helpers import slipped_hold_scene
+
 SHIPPED = "results/checkpoints/mug_on_rack/pick.ckpt"
+PLACE = "results/checkpoints/mug_on_rack/place.ckpt"
 
 
 def _recordings(root, n=3):
@@ -137,3 +140,45 @@ def test_predict_answers_for_a_ply_file(tmp_path, capsys):
     pose = np.asarray(out["pose"])
     assert pose.shape == (4, 4) and np.allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-5)
     assert len(out["saliency_point"]) == 3 and out["direction"] is None and out["seconds"] > 0
+
+
+def _hand_files(tmp_path, policy):
+    scene = slipped_hold_scene(policy.held_template.points)
+    write_cloud(tmp_path / "scene.npz", scene["xyz"], scene["rgb"])
+    (tmp_path / "tcp.json").write_text(json.dumps(scene["tcp_pose"].tolist()))
+    np.save(tmp_path / "mask.npy", scene["hand_mask"])
+    return scene
+
+
+def test_predict_corrects_a_place_for_the_hand_files(tmp_path, capsys):
+    """``--tcp-pose`` and ``--hand-mask`` give the place ``predict`` gives for the hand."""
+    from riemann.policy import load_policy
+
+    policy = load_policy(PLACE)
+    scene = _hand_files(tmp_path, policy)
+    args = ["--checkpoint", PLACE, "--cloud", str(tmp_path / "scene.npz")]
+    out = predict(
+        [*args, "--tcp-pose", str(tmp_path / "tcp.json")]
+        + ["--hand-mask", str(tmp_path / "mask.npy")]
+    )
+    xyz, rgb = read_cloud(tmp_path / "scene.npz")
+    expected = policy.predict(xyz, rgb, tcp_pose=scene["tcp_pose"], hand_mask=scene["hand_mask"])
+    np.testing.assert_allclose(out["pose"], expected["pose"], atol=1e-9)
+    assert out["in_hand"]["accepted"] and out["in_hand"]["fitness"] == expected["in_hand"].fitness
+
+
+def test_predict_names_a_bad_hand_file(tmp_path, capsys):
+    from riemann.policy import load_policy
+
+    _hand_files(tmp_path, load_policy(PLACE))
+    args = ["--checkpoint", PLACE, "--cloud", str(tmp_path / "scene.npz")]
+    np.save(tmp_path / "short.npy", np.ones(7, dtype=bool))
+    (tmp_path / "scaled.json").write_text(json.dumps((2 * np.eye(4)).tolist()))
+    hand = ["--tcp-pose", str(tmp_path / "tcp.json"), "--hand-mask"]
+    with pytest.raises(ValueError, match=r"short.npy: the hand mask of scene.npz must be a bool"):
+        predict([*args, *hand, str(tmp_path / "short.npy")])
+    with pytest.raises(ValueError, match=r"scaled.json: the hand's pose must be a rigid 4x4"):
+        predict([*args, "--tcp-pose", str(tmp_path / "scaled.json")])
+    with pytest.raises(SystemExit):
+        predict([*args, "--hand-mask", str(tmp_path / "mask.npy")])
+    assert "--hand-mask needs --tcp-pose" in capsys.readouterr().err

@@ -8,6 +8,8 @@ import numpy as np
 from riemann.bench.server import MALFORMED, drive, free_port, running_server
 from riemann.geometry import geodesic_distance
 
+from .helpers import slipped_hold_scene
+
 SHIPPED = {"pick": "results/checkpoints/mug_on_rack/pick.ckpt"}
 PLACE = "results/checkpoints/mug_on_rack/place.ckpt"
 
@@ -33,17 +35,8 @@ def test_a_served_place_is_corrected_for_the_hand_it_is_given():
     from riemann.serve import create_app
 
     policy = load_policy(PLACE)
-    rng = np.random.default_rng(0)
-    tcp = np.eye(4)
-    tcp[:3, 3] = [0.2, 0.1, 0.35]
-    slip = np.eye(4)  # the mug turned 10 degrees in the hand against the demos' hold
-    slip[:2, :2] = [[np.cos(0.17), -np.sin(0.17)], [np.sin(0.17), np.cos(0.17)]]
-    held = policy.held_template.points @ (tcp @ slip)[:3, :3].T + (tcp @ slip)[:3, 3]
-    table = np.c_[rng.uniform(-0.4, 0.4, (1500, 2)), np.zeros(1500)]
-    fingers = tcp[:3, 3] + 0.01 * rng.normal(size=(50, 3))
-    xyz = np.concatenate([fingers, held, table])
-    rgb = rng.random(xyz.shape)
-    mask = np.arange(len(xyz)) < len(fingers)
+    scene = slipped_hold_scene(policy.held_template.points)
+    xyz, rgb, tcp, mask = (scene[k] for k in ("xyz", "rgb", "tcp_pose", "hand_mask"))
     body = {"xyz": xyz.tolist(), "rgb": rgb.tolist(), "tcp_pose": tcp.tolist()}
     body["hand_mask"] = mask.tolist()
     client = TestClient(create_app({**SHIPPED, "place": PLACE}))

@@ -72,6 +72,18 @@ def read_cloud(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     raise ValueError(f"{path}: unknown cloud format {suffix!r}; expected one of {CLOUD_SUFFIXES}")
 
 
+def read_hand_mask(path: str | Path, scene: str | Path) -> np.ndarray:
+    """A ``.npy`` of the robot's own points in the scene file ``scene``. A fused RGB-D
+    capture is refused: the order of its points is ours, not the recording's."""
+    path, scene = Path(path), Path(scene)
+    if scene.suffix.lower() == ".json":
+        raise ValueError(f"{path}: a hand mask needs a point-cloud scene file, not {scene.name}")
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{path}: expected a .npy (N,) bool array ({e})") from e
+
+
 def write_cloud(path: str | Path, xyz: np.ndarray, rgb: np.ndarray) -> Path:
     """Write a cloud as ``.npz``, ``.ply`` or ``.pcd`` (by the suffix), atomically."""
     from riemann.files import atomic_write
