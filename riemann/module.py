@@ -16,7 +16,6 @@ from typing import Any
 import lightning as L
 import torch
 
-from riemann.data.demo import read_demo
 from riemann.geometry import geodesic_distance, rotation_angle
 from riemann.policy import LossConfig, PolicyOutput, policy_from_yaml
 from riemann.policy.config import build_config
@@ -73,14 +72,14 @@ class RiEMannModule(L.LightningModule):
     def on_train_start(self) -> None:
         """The policy's constants from the training demos (RiEMann's anchor: constants in
         the gripper frame, so a sample's augmentation does not change them), then its
-        registration templates from the demo files as recorded, when the data are files."""
+        registration templates from the demos as recorded, when the data module has them."""
         dataset = self.trainer.train_dataloader.dataset
         items = [dataset[i] for i in range(len(dataset))]
         pose = torch.stack([it["pose"] for it in items])
         self.policy.calibrate([it["xyz"] for it in items], pose)
-        files = getattr(self.trainer.datamodule, "train_files", None)
-        if files:
-            self.policy.build_templates([read_demo(f) for f in files])
+        demos = getattr(self.trainer.datamodule, "train_demos", None)
+        if demos:
+            self.policy.build_templates(demos)
 
     def forward(self, batch: dict[str, Any]) -> PolicyOutput:
         return self.policy(batch["xyz"], batch["rgb"])

@@ -225,7 +225,7 @@ class RiEMannDataModule(L.LightningDataModule):
                 f"{missing[0]}: no target_mask, which {' and '.join(needs_mask)} need(s) "
                 "(riemann.demos writes it: make the demos again)"
             )
-        self.train_files = train_files
+        self.train_files, self.train_demos = train_files, train_demos  # as recorded
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
         pose = self.pose_augmentation if h.augment else None
         thinning = self.local_thinning if h.augment else None
