@@ -214,3 +214,35 @@ def test_the_data_layer_and_the_simulator_import_without_the_network_package():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_random_grid_voxelises_each_sample_on_a_new_grid_of_the_same_surfaces():
+    """Each sample is another discretisation of the demo in the world frame: its points
+    differ from the fixed grid's and from each other, lie within one cell of the recorded
+    points, the target's within one cell of the target's, and the pose is the demo's."""
+    demo = _masked_demo()
+    no_colour = ColorAugmentation(jitter_std=0, drop_fraction=0, hsv_probability=0)
+    config = PreprocessConfig(crop_side=None, voxel_size=0.02)
+    fixed = DemoDataset([demo], config, no_colour)[0]["xyz"].numpy()
+    dataset = DemoDataset([demo], config, no_colour, random_grid=True)
+    torch.manual_seed(0)
+    items = [dataset[0] for _ in range(3)]
+    cell = 0.02 * np.sqrt(3)
+    for item in items:
+        xyz = item["xyz"].numpy()
+        assert 0.75 < len(xyz) / len(fixed) < 1.25
+        assert np.linalg.norm(xyz[:, None] - demo.xyz[None], axis=-1).min(1).max() < cell
+        assert len(xyz) != len(fixed) or not np.allclose(xyz, fixed)
+        target = np.all(np.isclose(item["rgb"].numpy(), [0.15, 0.3, 0.85], atol=1e-6), axis=1)
+        near = np.linalg.norm(xyz[target, None] - demo.xyz[demo.target_mask][None], axis=-1)
+        assert target.any() and near.min(1).max() < cell
+        np.testing.assert_array_equal(item["pose"].numpy(), demo.pose)
+    first, second = (item["xyz"].numpy() for item in items[:2])
+    assert len(first) != len(second) or not np.allclose(first, second)
+
+
+def test_random_grid_needs_augmentation_and_a_voxel_grid():
+    with pytest.raises(ValueError, match="random_grid needs augmentation on"):
+        DemoDataset([_demo()], PreprocessConfig(voxel_size=0.02), None, random_grid=True)
+    with pytest.raises(ValueError, match="random_grid needs .* a preprocess.voxel_size"):
+        DemoDataset([_demo()], PreprocessConfig(), ColorAugmentation(), random_grid=True)

@@ -10,11 +10,17 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
+from scipy.spatial.transform import Rotation
 from torch.utils.data import DataLoader, Dataset
 
 from riemann.data.augment import ColorAugmentation, LocalThinning, PoseAugmentation, TargetMotion
 from riemann.data.demo import Demo, demo_dir, list_demos, read_demo
-from riemann.data.pointcloud import PreprocessConfig, preprocess_cloud, sample_indices
+from riemann.data.pointcloud import (
+    PreprocessConfig,
+    preprocess_cloud,
+    sample_indices,
+    voxel_downsample,
+)
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
 
 
@@ -37,6 +43,17 @@ def _preprocessed(demo: Demo, config: PreprocessConfig) -> Sample:
     return Sample(xyz, features[:, :3], demo.pose, demo.direction, features[:, 3] > 0.5)
 
 
+def _regridded(s: Sample, voxel_size: float, rng: np.random.Generator) -> Sample:
+    """``s`` (cropped, not voxelised) on a voxel grid laid in a random frame (a random
+    rotation and an offset within one cell), back in the world frame."""
+    R = Rotation.random(random_state=rng).as_matrix()
+    offset = rng.uniform(0.0, voxel_size, 3)
+    features = s.rgb if s.target_mask is None else np.c_[s.rgb, s.target_mask.astype(s.rgb.dtype)]
+    xyz, features = voxel_downsample(s.xyz @ R.T + offset, features, voxel_size)
+    mask = None if s.target_mask is None else features[:, 3] > 0.5
+    return replace(s, xyz=(xyz - offset) @ R, rgb=features[:, :3], target_mask=mask)
+
+
 class DemoDataset(Dataset):
     """Pre-processed demonstrations in memory, augmented when ``augment`` is given.
 
@@ -51,7 +68,12 @@ class DemoDataset(Dataset):
     rigid motion: cloud, target pose and direction together; a ``target`` motion turns the
     target object's points and the target pose alone (:class:`TargetMotion`); ``thinning``
     drops random points near the target before the spacing and the budget
-    (:class:`LocalThinning`).
+    (:class:`LocalThinning`). ``random_grid`` lays the voxel grid in a random frame for
+    every sample: the grid is the one step of the pre-processing that a turn of the scene
+    changes (the points it averages), and a stage that keeps every voxel (no point budget)
+    otherwise sees one discretisation of each demo in every epoch and can learn it. The
+    shipped plane place, trained so, read one held-out T shelf in 40 turned the wrong way
+    round (``python -m riemann.bench.rigid``).
     """
 
     def __init__(
@@ -62,10 +84,16 @@ class DemoDataset(Dataset):
         pose: PoseAugmentation | None = None,
         target: TargetMotion | None = None,
         thinning: LocalThinning | None = None,
+        random_grid: bool = False,
     ):
         self.preprocess = preprocess
+        self.grid = preprocess.voxel_size if random_grid else None
+        if random_grid and (augment is None or self.grid is None):
+            raise ValueError("random_grid needs augmentation on and a preprocess.voxel_size")
         if augment is not None:
             preprocess = replace(preprocess, spacing=None, max_points=None)
+        if self.grid is not None:
+            preprocess = replace(preprocess, voxel_size=None)
         self.samples = [_preprocessed(d, preprocess) for d in demos]
         self.augment, self.pose_augmentation, self.target_motion = augment, pose, target
         self.thinning = thinning
@@ -77,6 +105,8 @@ class DemoDataset(Dataset):
         s = self.samples[i]
         # Drawn from torch's generator, which Lightning seeds (per worker, too).
         rng = None if self.augment is None else np.random.default_rng(int(torch.randint(2**31, ())))
+        if self.grid is not None:
+            s = _regridded(s, self.grid, rng)
         xyz, rgb, mask = s.xyz, s.rgb, s.target_mask
         pose, direction = s.pose, s.direction
         if rng is not None:
@@ -128,7 +158,8 @@ class RiEMannDataModule(L.LightningDataModule):
     baseline's recipe; None, the default, leaves poses as demonstrated),
     ``target_motion`` turns the target object alone (:class:`~riemann.data.augment.TargetMotion`)
     and ``local_thinning`` drops points near the target
-    (:class:`~riemann.data.augment.LocalThinning`).
+    (:class:`~riemann.data.augment.LocalThinning`); ``random_grid`` voxelises every
+    training sample on a grid in a random frame (:class:`DemoDataset`).
     """
 
     def __init__(
@@ -148,6 +179,7 @@ class RiEMannDataModule(L.LightningDataModule):
         pose_augmentation: PoseAugmentation | None = None,
         target_motion: TargetMotion | None = None,
         local_thinning: LocalThinning | None = None,
+        random_grid: bool = False,
         synthetic_episodes: int = 0,
         simulated_episodes: int = 0,
         preprocess: dict[str, Any] | None = None,
@@ -229,7 +261,9 @@ class RiEMannDataModule(L.LightningDataModule):
         self.train_seeds = [d.meta["seed"] for d in train_demos if "seed" in d.meta]
         pose = self.pose_augmentation if h.augment else None
         thinning = self.local_thinning if h.augment else None
-        self.train_set = DemoDataset(train_demos, self.preprocess, aug, pose, target, thinning)
+        self.train_set = DemoDataset(
+            train_demos, self.preprocess, aug, pose, target, thinning, h.random_grid and h.augment
+        )
         self.val_set = DemoDataset([read_demo(f) for f in val_files], self.preprocess, None)
 
     def train_dataloader(self) -> DataLoader:
