@@ -6,7 +6,12 @@ stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/si
   # phi of 40 cm of reach, as the mug's place: with sim_anchor's 24 cm the place read
   # the shelf the wrong way round where it stands at a new yaw (NP, ALL: rotation off
   # by 100-170 degrees, the anchor on its far side; 14 of 19 ALL failures in 50)
-  place: [conf/recipe/sim_anchor.yaml, conf/recipe/deep_phi.yaml, conf/recipe/local_thinning.yaml]
+  # and the voxel grid laid in a random frame for every sample (turned scenes: random_grid.yaml)
+  place:
+    - conf/recipe/sim_anchor.yaml
+    - conf/recipe/deep_phi.yaml
+    - conf/recipe/local_thinning.yaml
+    - conf/recipe/random_grid.yaml
 evaluation:
   settings: [T, NI, NP, DO, ALL]
   episodes: 50  # 20 left intervals 0.4 wide

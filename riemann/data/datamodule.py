@@ -71,9 +71,9 @@ class DemoDataset(Dataset):
     (:class:`LocalThinning`). ``random_grid`` lays the voxel grid in a random frame for
     every sample: the grid is the one step of the pre-processing that a turn of the scene
     changes (the points it averages), and a stage that keeps every voxel (no point budget)
-    otherwise sees one discretisation of each demo in every epoch and can learn it. The
-    shipped plane place, trained so, read one held-out T shelf in 40 turned the wrong way
-    round (``python -m riemann.bench.rigid``).
+    otherwise sees one discretisation of each demo in every epoch and can learn it: the
+    plane place trained so read 1 of 40 turned held-out T shelves the wrong way round, and
+    none with it (``conf/recipe/random_grid.yaml``, ``python -m riemann.bench.rigid``).
     """
 
     def __init__(
