@@ -94,8 +94,8 @@ def test_rigid_motion_errors_against_hand_computed_values():
     assert "| 2 x 3 |" in rigid.report(
         [
             {"task": "t", "stage": "s", "refine": False, "demos": 2, "motions": 3}
-            | {k: 0.1 for k in ("recorded_mean", "recorded_median", "turned_mean")}
-            | {k: 0.1 for k in ("turned_median", "ratio", "gap_mean", "gap_max")}
+            | dict.fromkeys(["recorded_mean", "recorded_median", "turned_mean"], 0.1)
+            | dict.fromkeys(["turned_median", "ratio", "gap_mean", "gap_max"], 0.1)
         ],
         "cmd",
     )

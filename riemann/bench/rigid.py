@@ -28,6 +28,7 @@ from riemann.data.demo import Demo, list_demos, read_demo
 from riemann.files import write_json, write_text
 from riemann.geometry import geodesic_distance
 from riemann.policy.contract import ScenePolicy
+from riemann.policy.turns import turn
 
 CLAIM = 1.2  # the issue's bound on NP's D_geo against T's
 
@@ -47,7 +48,7 @@ class RigidErrors:
 
 
 def _motion(rotation: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    """The 4x4 rotation by ``rotation`` about ``centre``."""
+    """The 4x4 pose of :func:`~riemann.policy.turns.turn` by ``rotation`` about ``centre``."""
     g = np.eye(4)
     g[:3, :3] = rotation
     g[:3, 3] = centre - rotation @ centre
@@ -73,7 +74,7 @@ def rigid_errors(
         row, row_gap = [], []
         for R in rotations[i * motions : (i + 1) * motions]:
             g = _motion(R, centre)
-            moved = policy.predict(xyz @ R.T + g[:3, 3], rgb, refine=refine)["pose"]
+            moved = policy.predict(turn(xyz, R, centre), rgb, refine=refine)["pose"]
             row.append(geodesic_distance(g @ demo.pose, moved))
             row_gap.append(geodesic_distance(g @ pose, moved))
         turned.append(row)

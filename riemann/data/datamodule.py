@@ -3,7 +3,9 @@ re-sampled and colour-augmented per sample, batched as lists of clouds of differ
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -33,14 +35,25 @@ class Sample:
     target_mask: np.ndarray | None = None
 
 
+def _masked(
+    step: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    xyz: np.ndarray,
+    rgb: np.ndarray,
+    mask: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """``step`` (points and features in, fewer out) with the target mask riding along as a
+    fourth channel: a voxel is the target's when most of its points are."""
+    if mask is None:
+        return (*step(xyz, rgb), None)
+    xyz, features = step(xyz, np.c_[rgb, mask.astype(rgb.dtype)])
+    return xyz, features[:, :3], features[:, 3] > 0.5
+
+
 def _preprocessed(demo: Demo, config: PreprocessConfig) -> Sample:
-    """``demo`` cropped and voxelised by ``config``; its target mask rides along as a fourth
-    channel (a voxel is the target's when most of its points are)."""
-    if demo.target_mask is None:
-        return Sample(*preprocess_cloud(demo.xyz, demo.rgb, config), demo.pose, demo.direction)
-    features = np.c_[demo.rgb, demo.target_mask.astype(demo.rgb.dtype)]
-    xyz, features = preprocess_cloud(demo.xyz, features, config)
-    return Sample(xyz, features[:, :3], demo.pose, demo.direction, features[:, 3] > 0.5)
+    """``demo`` cropped and voxelised by ``config``, its target mask with it."""
+    step = partial(preprocess_cloud, config=config)
+    xyz, rgb, mask = _masked(step, demo.xyz, demo.rgb, demo.target_mask)
+    return Sample(xyz, rgb, demo.pose, demo.direction, mask)
 
 
 def _regridded(s: Sample, voxel_size: float, rng: np.random.Generator) -> Sample:
@@ -48,10 +61,9 @@ def _regridded(s: Sample, voxel_size: float, rng: np.random.Generator) -> Sample
     rotation and an offset within one cell), back in the world frame."""
     R = Rotation.random(random_state=rng).as_matrix()
     offset = rng.uniform(0.0, voxel_size, 3)
-    features = s.rgb if s.target_mask is None else np.c_[s.rgb, s.target_mask.astype(s.rgb.dtype)]
-    xyz, features = voxel_downsample(s.xyz @ R.T + offset, features, voxel_size)
-    mask = None if s.target_mask is None else features[:, 3] > 0.5
-    return replace(s, xyz=(xyz - offset) @ R, rgb=features[:, :3], target_mask=mask)
+    step = partial(voxel_downsample, voxel_size=voxel_size)
+    xyz, rgb, mask = _masked(step, s.xyz @ R.T + offset, s.rgb, s.target_mask)
+    return replace(s, xyz=(xyz - offset) @ R, rgb=rgb, target_mask=mask)
 
 
 class DemoDataset(Dataset):
@@ -87,12 +99,12 @@ class DemoDataset(Dataset):
         random_grid: bool = False,
     ):
         self.preprocess = preprocess
-        self.grid = preprocess.voxel_size if random_grid else None
-        if random_grid and (augment is None or self.grid is None):
+        self.regrid_voxel = preprocess.voxel_size if random_grid else None
+        if random_grid and (augment is None or self.regrid_voxel is None):
             raise ValueError("random_grid needs augmentation on and a preprocess.voxel_size")
         if augment is not None:
             preprocess = replace(preprocess, spacing=None, max_points=None)
-        if self.grid is not None:
+        if self.regrid_voxel is not None:
             preprocess = replace(preprocess, voxel_size=None)
         self.samples = [_preprocessed(d, preprocess) for d in demos]
         self.augment, self.pose_augmentation, self.target_motion = augment, pose, target
@@ -105,8 +117,8 @@ class DemoDataset(Dataset):
         s = self.samples[i]
         # Drawn from torch's generator, which Lightning seeds (per worker, too).
         rng = None if self.augment is None else np.random.default_rng(int(torch.randint(2**31, ())))
-        if self.grid is not None:
-            s = _regridded(s, self.grid, rng)
+        if self.regrid_voxel is not None:
+            s = _regridded(s, self.regrid_voxel, rng)
         xyz, rgb, mask = s.xyz, s.rgb, s.target_mask
         pose, direction = s.pose, s.direction
         if rng is not None:
