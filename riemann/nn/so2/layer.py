@@ -8,10 +8,11 @@ message itself serves as the key (the query is a learned linear map of the centr
 ``<W_q h, W_k m> = <W_k^T W_q h, m>`` loses nothing) and the value map is applied after
 the neighbour sum (a linear map commutes with it), so no per-edge key/value products.
 
-Training runs the per-edge work in runs of nodes (:class:`~riemann.nn.so2.scheduling.
-Neighbourhood`), inference on the CPU through the fused kernel
-(:mod:`riemann.nn.so2.kernel`) on :class:`~riemann.nn.so2.scheduling.EdgeBlocks`; the
-backbone's :class:`~riemann.nn.so2.execution.Execution` says which, and how.
+On the CPU the per-edge work runs through the fused kernel (:mod:`riemann.nn.so2.kernel`,
+forward and backward) on :class:`~riemann.nn.so2.scheduling.EdgeBlocks`; elsewhere, or
+where the kernel is off, in runs of nodes (:class:`~riemann.nn.so2.scheduling.
+Neighbourhood`) of PyTorch operations. The backbone's
+:class:`~riemann.nn.so2.execution.Execution` says which, and how.
 """
 
 from __future__ import annotations
@@ -195,8 +196,21 @@ class SO2AttentionLayer(nn.Module):
         self, x: torch.Tensor, q: torch.Tensor, edges: EdgeBlocks
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The same sums through the fused kernel, from node-major ``x`` (N_src, K_in * C)
-        and ``q`` (N, K * C): returns (N, K * C) and (N, G). Inference only."""
-        return kernel.so2_attention(x, q.contiguous(), edges, self)
+        and ``q`` (N, K * C): returns (N, K * C) and (N, G), with gradients."""
+        conv, sizes = self.conv, self.sizes
+        constants = kernel.LayerConstants(
+            conv.radial_index,
+            self.partner,
+            self.order,
+            sizes.channels,
+            sizes.heads,
+            sizes.gates,
+            self.hidden.lmax,
+            sizes.l_in,
+            sizes.logit_scale,
+        )
+        weights = (*conv.radial_weights(), conv.w0, *conv.blocks())
+        return kernel.so2_attention(x, q, edges, weights, constants)
 
     def forward(
         self, h: torch.Tensor, nbrs: Neighbourhood | EdgeBlocks, execution: Execution
@@ -228,12 +242,12 @@ class SO2Backbone(LayerStack):
         self.execution = Execution()  # set_execution
 
     def forward_graph(self, features: torch.Tensor, graph: Graph) -> torch.Tensor:
-        """Inference on the CPU goes through the fused kernel where it builds
-        (:mod:`riemann.nn.so2.kernel`) unless ``execution.fused`` is off, training and
-        other devices through the PyTorch path."""
+        """On the CPU, training and inference go through the fused kernel where it builds
+        (:mod:`riemann.nn.so2.kernel`) unless ``execution.fused`` is off; other devices,
+        and graphs whose edge vectors need gradients, through the PyTorch path."""
         run = self.execution
-        inference = not torch.is_grad_enabled() and features.device.type == "cpu"
-        if run.fused and inference and kernel.kernel() is not None:
+        on_cpu = features.device.type == "cpu" and not graph.vec.requires_grad
+        if run.fused and on_cpu and kernel.kernel() is not None:
             nbrs = build_edge_blocks(graph, self.radial_embedding)
         else:
             nbrs = build_neighbourhood(
