@@ -96,6 +96,7 @@ def kernel() -> ModuleType | None:
                 "-march=native",
                 "-mprefer-vector-width=512",
                 "-ffp-contract=fast",
+                "-fno-trapping-math",  # lets comparisons in loops vectorise (if-conversion)
                 "-fopenmp",
             ],
             extra_ldflags=["-fopenmp"],

@@ -71,11 +71,12 @@ struct Layer {
 // Per-thread buffers of one block, and one node's running sums.
 template <typename T>
 struct Workspace {
-  std::vector<T> a, b, y, tables, pre1, hidden1, pre2, hidden2, scale, partial, weight, total,
-      pooled, peak, sum;
+  std::vector<T> a, b, y, tables, pre1, sig1, hidden1, pre2, sig2, hidden2, scale, partial,
+      weight, total, pooled, peak, sum;
   explicit Workspace(const Layer<T>& l)
       : a(l.K * l.C * W), b(l.K * l.C * W), y(l.K * l.C * W), tables(4 * l.K * W),
-        pre1(l.H1 * W), hidden1(l.H1 * W), pre2(l.H2 * W), hidden2(l.H2 * W), scale(l.R * W),
+        pre1(l.H1 * W), sig1(l.H1 * W), hidden1(l.H1 * W), pre2(l.H2 * W), sig2(l.H2 * W),
+        hidden2(l.H2 * W), scale(l.R * W),
         partial(l.C * W), weight(l.H * W), total(l.K * l.C * W),
         pooled(l.H * (l.l_in + 1) * l.C * W), peak(l.H), sum(l.H) {}
 };
@@ -172,21 +173,22 @@ inline T exp_vectorisable(T x) {
   return p * scale;
 }
 
-// out = z * sigmoid(z).
+// out = z * sigmoid(z), and sigmoid(z) into `sig` (for the backward pass).
 template <typename T>
-void silu(const T* __restrict__ z, T* __restrict__ out, int64_t n) {
+void silu(const T* __restrict__ z, T* __restrict__ out, T* __restrict__ sig, int64_t n) {
 #pragma omp simd
-  for (int64_t i = 0; i < n; ++i) out[i] = z[i] / (T(1) + exp_vectorisable(-z[i]));
+  for (int64_t i = 0; i < n; ++i) {
+    sig[i] = T(1) / (T(1) + exp_vectorisable(-z[i]));
+    out[i] = z[i] * sig[i];
+  }
 }
 
 // d <- d * silu'(z), silu'(z) = s (1 + z (1 - s)) with s = sigmoid(z).
 template <typename T>
-void silu_backward(const T* __restrict__ z, T* __restrict__ d, int64_t n) {
+void silu_backward(const T* __restrict__ z, const T* __restrict__ sig, T* __restrict__ d,
+                   int64_t n) {
 #pragma omp simd
-  for (int64_t i = 0; i < n; ++i) {
-    const T s = T(1) / (T(1) + exp_vectorisable(-z[i]));
-    d[i] *= s * (T(1) + z[i] * (T(1) - s));
-  }
+  for (int64_t i = 0; i < n; ++i) d[i] *= sig[i] * (T(1) + z[i] * (T(1) - sig[i]));
 }
 
 // The rotation tables of block `blk`, (4K, W): cos(m_r a), sin(m_r a), cos(m_r b),
@@ -238,9 +240,9 @@ void block_messages(const Layer<T>& l, int64_t blk, Workspace<T>& ws, T* rotated
   }
   // Radial MLP of the edge lengths: one weight per (m >= 0, l, channel) input entry.
   dense_rows(l.w1, l.B, l.H1, l.B, l.emb + blk * l.B * W, ws.pre1.data(), l.b1);
-  silu(ws.pre1.data(), ws.hidden1.data(), l.H1 * W);
+  silu(ws.pre1.data(), ws.hidden1.data(), ws.sig1.data(), l.H1 * W);
   dense_rows(l.w2, l.H1, l.H2, l.H1, ws.hidden1.data(), ws.pre2.data(), l.b2);
-  silu(ws.pre2.data(), ws.hidden2.data(), l.H2 * W);
+  silu(ws.pre2.data(), ws.hidden2.data(), ws.sig2.data(), l.H2 * W);
   dense_rows(l.w3, l.H2, l.R, l.H2, ws.hidden2.data(), ws.scale.data(), l.b3);
   frame_tables(l, blk, ws.tables.data());
   const T* cos_a = ws.tables.data();
@@ -546,12 +548,12 @@ void radial_backward(const Layer<T>& l, const Backward<T>& g, int64_t blk,
   outer_accumulate(d_scale, l.R, ws.fw.hidden2.data(), l.H2, acc + g.w3, l.H2, scratch);
   bias_accumulate(d_scale, l.R, acc + g.b3);
   dense_rows(g.w3t, l.R, l.H2, l.R, d_scale, ws.d_hidden2.data());
-  silu_backward(ws.fw.pre2.data(), ws.d_hidden2.data(), l.H2 * W);
+  silu_backward(ws.fw.pre2.data(), ws.fw.sig2.data(), ws.d_hidden2.data(), l.H2 * W);
   outer_accumulate(ws.d_hidden2.data(), l.H2, ws.fw.hidden1.data(), l.H1, acc + g.w2, l.H1,
                    scratch);
   bias_accumulate(ws.d_hidden2.data(), l.H2, acc + g.b2);
   dense_rows(g.w2t, l.H2, l.H1, l.H2, ws.d_hidden2.data(), ws.d_hidden1.data());
-  silu_backward(ws.fw.pre1.data(), ws.d_hidden1.data(), l.H1 * W);
+  silu_backward(ws.fw.pre1.data(), ws.fw.sig1.data(), ws.d_hidden1.data(), l.H1 * W);
   const T* emb = l.emb + blk * l.B * W;
   outer_accumulate(ws.d_hidden1.data(), l.H1, emb, l.B, acc + g.w1, l.B, scratch);
   bias_accumulate(ws.d_hidden1.data(), l.H1, acc + g.b1);
