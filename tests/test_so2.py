@@ -175,18 +175,20 @@ def _rigid_motions(count: int, seed: int = 0):
         yield o3.rand_matrix(), torch.randn(3, generator=g)
 
 
-@pytest.mark.parametrize("inference", [False, True], ids=["pytorch", "fused"])
+@pytest.mark.parametrize("fused", [False, True], ids=["pytorch", "fused"])
 @pytest.mark.parametrize(("lmax", "heads"), [(1, 1), (2, 2), (3, 1), (4, 2)])
-def test_so2_backbone_is_equivariant_in_float64(lmax, heads, inference):
-    """With gradients the PyTorch path runs; without, the fused kernel (riemann.nn.so2.kernel)."""
+def test_so2_backbone_is_equivariant_in_float64(lmax, heads, fused):
+    """Both paths, the PyTorch one and the fused kernel (riemann.nn.so2.kernel), in training
+    mode (with gradients)."""
     torch.manual_seed(lmax)
     config = BackboneConfig(
         layers=3, max_degree=lmax, channels=4, heads=heads, radius=0.5, max_neighbors=10
     )
     irreps_out = o3.Irreps([(2, (l, 1)) for l in range(lmax + 1)])
     net = build_backbone("so2", "4x0e", irreps_out, config).double()
+    set_execution(net, fused=fused)
     pos, feats = torch.rand(50, 3), torch.randn(50, 4)
-    with torch.set_grad_enabled(not inference):
+    with torch.enable_grad():
         out = net(pos, feats)
         for (_, ir), sl in zip(irreps_out, irreps_out.slices(), strict=True):
             assert out[:, sl].abs().max() > 1e-3, f"degree {ir.l} output is identically zero"
@@ -196,9 +198,11 @@ def test_so2_backbone_is_equivariant_in_float64(lmax, heads, inference):
             assert (moved - out @ D_out(R).T).abs().max() < 1e-6
 
 
-def test_so2_backbone_handles_batches_and_backward():
+@pytest.mark.parametrize("fused", [False, True], ids=["pytorch", "fused"])
+def test_so2_backbone_handles_batches_and_backward(fused):
     config = BackboneConfig(layers=2, max_degree=2, channels=4, radius=0.4, max_neighbors=8)
     net = build_backbone("so2", "4x0e", "1x0e + 1x1e", config).double()
+    set_execution(net, fused=fused)
     pos = torch.rand(40, 3)
     pos[1] = pos[0] + torch.tensor([0.0, 0.1, 0.0])  # an edge along the polar axis
     batch = torch.arange(40) // 20
@@ -217,7 +221,7 @@ def test_recompute_gives_the_same_gradients():
     pos, feats = torch.rand(30, 3), torch.randn(30, 4)
     grads = []
     for enabled in (False, True):
-        set_execution(net, recompute=enabled)
+        set_execution(net, fused=False, recompute=enabled)
         net.zero_grad()
         net(pos, feats).square().sum().backward()
         grads.append([p.grad.clone() for p in net.parameters() if p.grad is not None])
@@ -232,7 +236,7 @@ def test_runs_of_nodes_give_the_same_outputs_and_gradients(recompute):
     pos, feats = torch.rand(60, 3) * 1.2, torch.randn(60, 4)  # 1 to 8 neighbours
     results = []
     for edges_per_run in (10**6, 13):  # one run, then runs of about 36 slots
-        set_execution(net, recompute=recompute, edges_per_run=edges_per_run)
+        set_execution(net, fused=False, recompute=recompute, edges_per_run=edges_per_run)
         net.zero_grad()
         out = net(pos, feats)
         out.square().sum().backward()

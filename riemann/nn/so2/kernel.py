@@ -190,7 +190,8 @@ class FusedAttention(torch.autograd.Function):
             _inputs(module, constants, edges, x, q, emb, weights)
         )
         ctx.constants, ctx.edges = constants, edges
-        ctx.save_for_backward(x, q, emb, *weights, total, lse, pooled)
+        # The radial basis is the graph's (ctx.edges), unless it is an input of its own.
+        ctx.save_for_backward(x, q, emb if emb.requires_grad else None, *weights, total, lse, pooled)
         return total, gates
 
     @staticmethod
@@ -198,6 +199,7 @@ class FusedAttention(torch.autograd.Function):
     def backward(ctx, d_total, d_gates):
         x, q, emb, *weights, total, lse, pooled = ctx.saved_tensors
         module = _loaded()
+        emb = ctx.edges.emb if emb is None else emb
         inputs = _inputs(module, ctx.constants, ctx.edges, x, q, emb, tuple(weights))
         d_x, d_q, d_emb, *d_weights = module.backward(
             inputs,

@@ -37,6 +37,19 @@ namespace {
 
 constexpr int64_t W = 16;  // edges per block (lanes)
 
+// Rows of a product that accumulate in registers at once: half the vector registers
+// (32 with AVX-512, 16 otherwise) hold them, each row W lanes of T.
+template <typename T>
+constexpr int64_t register_rows() {
+#ifdef __AVX512F__
+  constexpr int64_t registers = 32, vector_bytes = 64;
+#else
+  constexpr int64_t registers = 16, vector_bytes = 32;
+#endif
+  constexpr int64_t per_row = std::max<int64_t>(1, W * sizeof(T) / vector_bytes);
+  return std::max<int64_t>(1, std::min<int64_t>(8, registers / 2 / per_row));
+}
+
 template <typename T>
 struct Sparse {  // CSR rows of a (K, K) matrix
   const int64_t* ptr;
@@ -117,12 +130,12 @@ void about_y(const int64_t* partner, int64_t rows, int64_t C, const T* __restric
 }
 
 // out (rows_out, W) = w (rows_out x cols, leading dimension ld) in (cols, W) [+ bias].
-// Eight output rows accumulate in registers.
+// register_rows() output rows accumulate in registers.
 template <typename T>
 void dense_rows(const T* __restrict__ w, int64_t ld, int64_t rows_out, int64_t cols,
                 const T* __restrict__ in, T* __restrict__ out,
                 const T* __restrict__ bias = nullptr) {
-  constexpr int64_t RB = 8;
+  constexpr int64_t RB = register_rows<T>();
   int64_t o = 0;
   for (; o + RB <= rows_out; o += RB) {
     T acc[RB][W];
@@ -381,7 +394,8 @@ constexpr int64_t padded(int64_t cols) { return (cols + W - 1) / W * W; }
 
 // acc (rows_out x cols, leading dimension ld) += dout (rows_out, W) in^T, in (cols, W):
 // the weight gradient of dense_rows over one block. `scratch` (W, padded(cols)) takes `in`
-// transposed, so that four output rows accumulate 16 columns at a time in registers.
+// transposed, so that register_rows() output rows accumulate W columns at a time in
+// registers.
 template <typename T>
 void outer_accumulate(const T* __restrict__ dout, int64_t rows_out, const T* __restrict__ in,
                       int64_t cols, T* __restrict__ acc, int64_t ld, T* __restrict__ scratch) {
@@ -390,7 +404,7 @@ void outer_accumulate(const T* __restrict__ dout, int64_t rows_out, const T* __r
     for (int64_t i = 0; i < cols; ++i) scratch[e * stride + i] = in[i * W + e];
     for (int64_t i = cols; i < stride; ++i) scratch[e * stride + i] = T(0);
   }
-  constexpr int64_t RB = 4;
+  constexpr int64_t RB = register_rows<T>();
   int64_t o = 0;
   for (; o < rows_out; o += RB) {
     const int64_t rows = std::min(RB, rows_out - o);
