@@ -1,12 +1,17 @@
-"""The capped radius graph: implementations agree, the cap and the radius hold."""
+"""The capped radius graph: implementations agree, the cap and the radius hold; the radial
+basis of its edge lengths."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
+from e3nn.math import soft_one_hot_linspace
 
 from riemann.nn import graph as graph_module
 from riemann.nn.graph import Graph, radius_graph_kdtree, radius_graph_torch
+from riemann.nn.layers import RadialEmbedding
 
 
 def edge_set(src, dst):
@@ -67,3 +72,27 @@ def test_edges_are_sorted_by_destination_and_fill_the_neighbour_table(generator)
     assert torch.equal(graph.dst[slots[filled]], centre[filled])
     assert torch.equal(table_src[filled], graph.src[slots[filled]])
     assert torch.equal(table_src[~filled], centre[~filled])
+
+
+def test_radial_embedding_is_e3nns_smooth_finite_basis():
+    """The two bumps each length meets, scattered, against every bump at every length
+    (e3nn, under the float32 default dtype that fixes its constant): values and gradients,
+    at centres, at 0, at and beyond the radius."""
+    radius, basis = 0.08, 8
+    length = torch.cat(
+        [
+            torch.rand(2000, dtype=torch.float64) * 0.1,
+            torch.arange(12, dtype=torch.float64) * radius / (basis + 1),
+            torch.tensor([0.0, radius, 2 * radius], dtype=torch.float64),
+        ]
+    ).requires_grad_()
+    reference = soft_one_hot_linspace(
+        length, 0.0, radius, basis, basis="smooth_finite", cutoff=True
+    ) * math.sqrt(basis)
+    emb, envelope = RadialEmbedding(radius, basis)(length)
+    torch.testing.assert_close(emb, reference, rtol=0, atol=1e-13)
+    assert envelope[-2:].abs().max() < 1e-15 and emb[-2:].abs().max() == 0
+    weight = torch.randn(reference.shape, dtype=torch.float64)
+    expected = torch.autograd.grad((reference * weight).sum(), length)[0]
+    got = torch.autograd.grad((emb * weight).sum(), length)[0]
+    torch.testing.assert_close(got, expected, rtol=1e-10, atol=1e-10)

@@ -64,7 +64,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         )
     args.scene_points = 8192 if full else 512
     args.fps = [(8192, 1024), (49152, 8192)] if full else [(2048, 256)]
-    args.train_batch = 4
+    args.train_presets = ["cpu", "sim", "paper"] if full else ["cpu"]
+    args.train_repeats = 5 if full else 1
     args.memory = full
     args.turns = [1, 2, 4, 8] if full else [1, 2]
     args.turn_tasks = ["mug_on_rack", "plane_on_shelf", "turn_faucet"] if full else ["mug_on_rack"]
@@ -73,8 +74,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     default = (
         list(SECTIONS) if full else ["layer", "policy", "other", "networks", "fused", "chunks"]
     )
-    if not args.memory and "training" in (args.sections or ""):
-        p.error("the training section measures memory: not with --quick")
     args.sections = args.sections.split(",") if args.sections else default
     args.backbones = args.backbones.split(",")
     unknown = sorted(set(args.sections) - set(SECTIONS))

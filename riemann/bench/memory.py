@@ -11,10 +11,7 @@ import time
 
 import torch
 
-from riemann.bench.workloads import (
-    network_step,
-    training_step,
-)
+from riemann.bench.workloads import TrainingStep, network_step
 
 
 def probe_memory(spec: dict) -> dict:
@@ -49,7 +46,7 @@ def memory_child(spec_json: str) -> None:
     if spec["kind"] == "network":
         step, _ = network_step(spec["backbone"], spec["degree"], spec["points"], spec["layers"])
     else:
-        step = training_step(spec["backbone"], spec["batch"], spec["points"])
+        step = TrainingStep(spec["preset"], spec["points"], spec["fused"]).run
     before, peak, done = resident_mb(), [0.0], threading.Event()
 
     def sample() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -19,6 +20,7 @@ from riemann.bench.timing import Timing, interleaved, measure, ratio
 from riemann.bench.workloads import (
     BACKBONES,
     PRESETS,
+    TrainingStep,
     layer_step,
     network_step,
     scene,
@@ -155,30 +157,75 @@ def bench_policy(report: Report, args) -> None:
 
 
 def bench_training(report: Report, args) -> None:
-    """Peak memory of one paper-preset training step (so2, per-edge recomputation on)."""
-    probe = probe_memory(
-        {
-            "kind": "training",
-            "backbone": "so2",
-            "batch": args.train_batch,
-            "points": args.scene_points,
-            "threads": args.threads,
-        }
+    """A training step per preset (so2), phase by phase, through the fused kernel and the
+    PyTorch path in turn (interleaved), and each one's peak memory in a fresh process."""
+    phases = ("sample", "forward", "backward", "optimiser")
+    report.add(
+        f"## Training step per preset (so2 backbone, batch 1, a synthetic {args.scene_points}"
+        "-point scene): median ms, fused kernel against the PyTorch path, interleaved",
+        "",
+        "`sample`: drawing a training sample (pre-processing and augmentation, as the data "
+        "module does every step); `forward`: the loss under teacher forcing; `backward`; "
+        "`optimiser`: Adam's step. Peak: the RSS rise of one step in a fresh process.",
+        "",
     )
-    result = (
-        f"peak RSS rise {probe['peak_mb']:.0f} MB, {probe['seconds']:.1f} s for forward+backward"
-        if "peak_mb" in probe
-        else f"failed: {probe['error']}"
+    rows = []
+    for preset in args.train_presets:
+        steps = {fused: TrainingStep(preset, args.scene_points, fused) for fused in (True, False)}
+        for step in steps.values():  # warm-up: the kernel's build, the allocator
+            step.run()
+        times = {fused: {p: [] for p in phases} for fused in steps}
+        for _ in range(args.train_repeats):
+            for fused, step in steps.items():
+                for phase, seconds in step.run().items():
+                    times[fused][phase].append(seconds)
+        median = {
+            fused: {p: statistics.median(t) for p, t in by_phase.items()}
+            for fused, by_phase in times.items()
+        }
+        nodes = len(steps[True].sample()["xyz"][0])
+        for fused in (True, False):
+            probe = probe_memory(
+                {
+                    "kind": "training",
+                    "preset": preset,
+                    "points": args.scene_points,
+                    "fused": fused,
+                    "threads": args.threads,
+                }
+            )
+            peak = f"{probe['peak_mb']:.0f}" if "peak_mb" in probe else probe["error"]
+            m = median[fused]
+            rows.append(
+                [
+                    preset,
+                    "fused" if fused else "pytorch",
+                    str(nodes),
+                    *(f"{m[p] * 1e3:.0f}" for p in phases),
+                    f"{sum(m.values()) * 1e3:.0f}",
+                    peak,
+                ]
+            )
+        fast, slow = median[True], median[False]
+        rows.append(
+            [
+                preset,
+                "**pytorch / fused**",
+                "",
+                *(f"{slow[p] / fast[p]:.2f}x" for p in phases),
+                f"**{sum(slow.values()) / sum(fast.values()):.2f}x**",
+                "",
+            ]
+        )
+    report.table(
+        ["preset", "path", "points", *phases, "step", "peak MB"],
+        rows,
     )
     report.add(
-        "## Training memory",
-        "",
-        f"Paper preset, so2 with `recompute=True`, batch {args.train_batch} of raw "
-        f"{args.scene_points}-point scenes (ROI and pooling at the target): {result}. "
-        "Without recomputation the per-edge intermediates of all 12 layers are kept "
-        "(about 9 kB per edge and layer at degree 4, see the network table), which "
-        "does not fit this machine at batch 4. The tp backbone is not run: its "
-        "forward alone takes minutes per scene here.",
+        f"{args.train_repeats} interleaved steps per path after one warm-up each. Through "
+        "the kernel the backward pass keeps no per-edge intermediate (it recomputes each "
+        "block's messages): a log normaliser and the pooled order-0 inputs per node and "
+        "head; the PyTorch path keeps about 9 kB per edge and layer at degree 4, 8 channels.",
         "",
     )
 

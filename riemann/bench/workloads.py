@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 import math
+import time
 from functools import cache
 
 import torch
 from e3nn import o3
 
+from riemann.data.augment import ColorAugmentation
+from riemann.data.datamodule import DemoDataset, collate_clouds
 from riemann.data.synthetic import synthetic_demo
 from riemann.nn import BackboneConfig, build_backbone, hidden_irreps, radius_graph, so2
 from riemann.nn.layers import RadialEmbedding
 from riemann.nn.so2 import Execution, SO2AttentionLayer, set_execution
 from riemann.nn.tp import AttentionLayer
-from riemann.policy import RiEMannPolicy, TeacherForcing, policy_loss
+from riemann.policy import RiEMannPolicy
+from riemann.policy.config import LossConfig
 
 BACKBONES = ("tp", "so2")
 
@@ -22,6 +26,7 @@ INPUT_IRREPS, OUTPUT_IRREPS = "4x0e", "1x0e + 1x1e"
 
 
 PRESETS = {"paper": "model/paper.yaml", "cpu": "model/cpu.yaml"}
+TRAINING_PRESETS = {**PRESETS, "sim": "model/sim.yaml"}
 
 
 @cache
@@ -85,27 +90,40 @@ def layer_step(backbone: str, points: int, degree: int, channels: int = 8):
     return step, layer, graph.src.numel()
 
 
-def training_step(backbone: str, batch: int, points: int):
-    """One paper-preset training step (ROI at the target, loss, backward) on ``batch`` scenes.
+class TrainingStep:
+    """One training step of a preset's policy (so2 backbone) as ``riemann.fit`` runs it, in
+    its phases: a sample drawn from a demonstration (pre-processing and augmentation, as
+    :class:`DemoDataset` does every step), the loss under teacher forcing, the backward
+    pass and the optimiser's step. ``fused`` picks the kernel or the PyTorch path; the
+    weights are the same (seed 0) either way."""
 
-    so2 layers recompute their per-edge work in the backward pass (memory).
-    """
-    torch.manual_seed(0)
-    policy = RiEMannPolicy.from_yaml(PRESETS["paper"], {"backbone": backbone}).train()
-    set_execution(policy, recompute=True)
-    clouds, poses = [], []
-    for seed in range(batch):
-        xyz, rgb, pose = scene(points, seed=seed, spacing=None)
-        clouds.append(policy.preprocess(xyz, rgb))
-        poses.append(torch.as_tensor(pose, dtype=torch.float32))
-    xyz = [torch.as_tensor(c[0], dtype=torch.float32) for c in clouds]
-    rgb = [torch.as_tensor(c[1], dtype=torch.float32) for c in clouds]
-    target = torch.stack(poses)
+    def __init__(self, preset: str, points: int, fused: bool):
+        torch.manual_seed(0)
+        self.policy = RiEMannPolicy.from_yaml(TRAINING_PRESETS[preset], {"backbone": "so2"})
+        self.policy.train()
+        set_execution(self.policy, fused=fused)
+        demo = synthetic_demo(0, num_points=points)
+        self.dataset = DemoDataset([demo], self.policy.config.preprocess, ColorAugmentation())
+        self.loss = LossConfig()
+        self.optimiser = torch.optim.Adam(self.policy.parameters(), lr=1e-3)
 
-    def step():
-        policy.zero_grad(set_to_none=True)
-        centre = target[:, :3, 3]  # teacher forcing, as in training
-        out = policy(xyz, rgb, teacher=TeacherForcing.on(centre, pool=True))
-        policy_loss(out, target)["total"].backward()
+    def sample(self) -> dict:
+        return collate_clouds([self.dataset[0]])
 
-    return step
+    def run(self) -> dict[str, float]:
+        """Seconds of each phase of one step."""
+        times = {}
+        start = time.perf_counter()
+        batch = self.sample()
+        times["sample"] = time.perf_counter() - start
+        start = time.perf_counter()
+        total = self.policy.training_loss(batch, self.loss)["total"]
+        times["forward"] = time.perf_counter() - start
+        start = time.perf_counter()
+        total.backward()
+        times["backward"] = time.perf_counter() - start
+        start = time.perf_counter()
+        self.optimiser.step()
+        self.optimiser.zero_grad(set_to_none=True)
+        times["optimiser"] = time.perf_counter() - start
+        return times

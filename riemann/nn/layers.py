@@ -6,9 +6,13 @@ import math
 
 import torch
 from e3nn import o3
-from e3nn.math import soft_one_hot_linspace
 from e3nn.nn import Gate
 from torch import nn
+
+
+# e3nn's smooth_finite basis: 1.14136 e^2 soft_unit_step(1 + d) soft_unit_step(1 - d), its
+# constant rounded to float32 as e3nn computes it.
+SMOOTH_FINITE_SCALE = float(1.14136 * torch.exp(torch.tensor(2.0)))
 
 
 class RadialEmbedding(nn.Module):
@@ -16,6 +20,12 @@ class RadialEmbedding(nn.Module):
 
     Returns ``(embedding (E, basis), envelope (E,))``; the envelope goes smoothly to 0 at
     the radius so attention weights do not jump when a neighbour enters or leaves.
+
+    The basis is e3nn's ``soft_one_hot_linspace(..., basis="smooth_finite", cutoff=True)``
+    (times sqrt(basis)), computed as it is zero: ``basis`` bumps one step apart, each
+    ``exp(-2 / (1 - d^2))`` within one step ``d`` of its centre, so a length meets at most
+    two of them. Those two are computed and scattered, instead of every bump at every edge
+    in a dozen passes over (E, basis): the graph's set-up is paid at every training step.
     """
 
     def __init__(self, radius: float, basis: int):
@@ -24,12 +34,20 @@ class RadialEmbedding(nn.Module):
         self.basis = basis
 
     def forward(self, length: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        emb = soft_one_hot_linspace(
-            length, 0.0, self.radius, self.basis, basis="smooth_finite", cutoff=True
-        )
+        step = self.radius / (self.basis + 1)  # centres at step, 2 step, ..., basis step
+        t = length / step
+        below = torch.floor(t)
+        emb = length.new_zeros(len(length), self.basis)
+        scale = SMOOTH_FINITE_SCALE * math.sqrt(self.basis)
+        for centre in (below, below + 1):  # the two centres within one step of t
+            d = t - centre
+            bump = scale * torch.exp(-2 / (1 - d * d).clamp_min(1e-30))
+            valid = (centre >= 1) & (centre <= self.basis)
+            column = (centre - 1).clamp(0, self.basis - 1).long()[:, None]
+            emb = emb.scatter_add(1, column, torch.where(valid, bump, 0.0)[:, None])
         x = (length / self.radius).clamp(max=1.0)
         envelope = 0.5 * (torch.cos(math.pi * x) + 1)  # 1 at 0, 0 at the radius
-        return emb * math.sqrt(self.basis), envelope
+        return emb, envelope
 
 
 def radial_mlp(basis: int, hidden: int, out: int) -> nn.Sequential:

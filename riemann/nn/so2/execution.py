@@ -13,19 +13,21 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Execution:
-    """``fused``: inference on the CPU (no gradients) through the C++ kernel
-    (:mod:`riemann.nn.so2.kernel`) where it builds; the paper preset's ``predict`` runs
-    about 3x faster than on the PyTorch path on one thread and 4x on two (``python -m
-    riemann.bench --sections fused``).
+    """``fused``: training and inference on the CPU through the C++ kernel
+    (:mod:`riemann.nn.so2.kernel`) where it builds, forward and backward. Its backward
+    pass recomputes each block of edges' messages and keeps nothing per edge (a log
+    normaliser and the pooled order-0 inputs per node and head). A sim-preset training
+    step runs about 2.7x faster than on the PyTorch path, the paper preset's ``predict``
+    about 3x (``python -m riemann.bench --sections training,fused``).
 
-    ``compiled``: the PyTorch path's per-edge work through ``torch.compile`` (training,
-    and inference where the kernel is off): that path 1.6x faster at the paper preset
+    ``compiled``: the PyTorch path's per-edge work through ``torch.compile`` (other
+    devices, or where the kernel is off): that path 1.6x faster at the paper preset
     (``--sections compile``), after up to a minute of compilation on the first call, with a
     C++ compiler at run time.
 
-    ``recompute``: training keeps none of the per-edge intermediates and recomputes them,
-    one run at a time, in the backward pass: more time, and one run's intermediates
-    instead of about 9 kB per edge and layer at degree 4, 8 channels.
+    ``recompute``: the PyTorch path keeps none of the per-edge intermediates and
+    recomputes them, one run at a time, in the backward pass: more time, and one run's
+    intermediates instead of about 9 kB per edge and layer at degree 4, 8 channels.
 
     ``edges_per_run``: slots per run of the PyTorch path at degree 4 (lower degrees take
     proportionally more, the same bytes); 1024 keeps a run's intermediates in cache
