@@ -10,6 +10,7 @@ import pytest
 import torch
 from e3nn import o3
 
+from riemann import native
 from riemann.data.synthetic import synthetic_demo
 from riemann.nn import BackboneConfig, build_backbone, so2
 from riemann.nn.graph import radius_graph
@@ -193,8 +194,13 @@ def test_the_fused_backward_keeps_nothing_per_edge():
     largest = {}
     for fused_kernel in (False, True):
         set_execution(net, fused=fused_kernel)
-        sizes = []
-        with torch.autograd.graph.saved_tensors_hooks(lambda t: sizes.append(t.numel()) or t, lambda t: t):
+        sizes: list[int] = []
+
+        def pack(t: torch.Tensor, sizes=sizes) -> torch.Tensor:
+            sizes.append(t.numel())
+            return t
+
+        with torch.autograd.graph.saved_tensors_hooks(pack, lambda t: t):
             net(pos, feats.requires_grad_()).sum()
         largest[fused_kernel] = max(sizes)
     width = 9 * 4  # K C at degree 2, 4 channels
@@ -280,10 +286,10 @@ def test_kernel_names_the_argument_it_rejects():
 
 
 def test_a_lock_left_by_a_killed_build_is_cleared(tmp_path):
-    assert not fused.clear_stale_lock(tmp_path)
+    assert not native.clear_stale_lock(tmp_path)
     lock = tmp_path / "lock"
     lock.touch()
-    assert not fused.clear_stale_lock(tmp_path) and lock.exists()  # a build in progress
+    assert not native.clear_stale_lock(tmp_path) and lock.exists()  # a build in progress
     old = time.time() - 3600
     os.utime(lock, (old, old))
-    assert fused.clear_stale_lock(tmp_path) and not lock.exists()
+    assert native.clear_stale_lock(tmp_path) and not lock.exists()

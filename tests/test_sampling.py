@@ -1,5 +1,5 @@
 """The fast farthest-point sampler picks the same points as the reference numpy loop, and the
-spaced sampler the same as a budget that stops where it does."""
+spaced sampler the same as a budget that stops where it does, compiled or in numpy."""
 
 from __future__ import annotations
 
@@ -69,3 +69,44 @@ def test_a_spaced_sample_rejects_a_bad_spacing_or_start():
         sampling.spaced_indices(np.zeros((4, 3)), 0.0)
     with pytest.raises(ValueError, match="start must index one of the 4 points"):
         sampling.spaced_indices(np.zeros((4, 3)), 0.01, start=4)
+
+
+def _voxel_scene(seed: int) -> np.ndarray:
+    """A table with a mug-sized cylinder on it, on a 1 cm voxel grid (cell centroids of a
+    dense random sample), as the pipeline's clouds are before the spacing."""
+    rng = np.random.default_rng(seed)
+    table = np.c_[rng.uniform(-0.3, 0.3, (40000, 2)), np.zeros(40000)]
+    angle, height = rng.uniform(0, 2 * np.pi, 20000), rng.uniform(0, 0.1, 20000)
+    mug = np.c_[0.04 * np.cos(angle), 0.04 * np.sin(angle), height]
+    xyz = np.concatenate([table, mug]) + rng.normal(0, 1e-3, (60000, 3))
+    return pointcloud.voxel_downsample(xyz, np.zeros_like(xyz), 0.01)[0]
+
+
+@pytest.mark.parametrize(("seed", "spacing"), [(0, 0.0172), (1, 0.012), (2, 0.03), (3, 0.1)])
+def test_the_compiled_spaced_sampler_keeps_the_numpy_samplers_points(seed, spacing):
+    assert sampling._spacing_extension() is not None, "no C++ toolchain to build it"
+    clouds = [_voxel_scene(seed), np.random.default_rng(seed).uniform(0, 0.3, size=(3000, 3))]
+    for xyz in clouds:
+        start = int(np.random.default_rng(seed).integers(len(xyz)))
+        fast = sampling.spaced_indices(xyz, spacing, start)
+        assert len(fast) > 5 and start in fast
+        assert np.array_equal(fast, sampling.spaced_indices_numpy(xyz, spacing, start))
+
+
+def test_a_spaced_sampler_that_cannot_be_built_leaves_the_numpy_one(monkeypatch):
+    from torch.utils import cpp_extension
+
+    def fail(**kwargs):
+        raise RuntimeError("no compiler here")
+
+    xyz = np.random.default_rng(5).uniform(0, 0.3, size=(2000, 3))
+    expected = sampling.spaced_indices(xyz, 0.03, 11)
+    monkeypatch.setattr(cpp_extension, "load", fail)
+    sampling._spacing_extension.cache_clear()
+    try:
+        with pytest.warns(UserWarning, match="no compiler here"):
+            assert np.array_equal(sampling.spaced_indices(xyz, 0.03, 11), expected)
+    finally:
+        sampling._spacing_extension.cache_clear()
+        monkeypatch.undo()
+    assert sampling._spacing_extension() is not None

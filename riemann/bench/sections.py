@@ -171,35 +171,35 @@ def bench_training(report: Report, args) -> None:
     )
     rows = []
     for preset in args.train_presets:
-        steps = {fused: TrainingStep(preset, args.scene_points, fused) for fused in (True, False)}
+        steps = {k: TrainingStep(preset, args.scene_points, k) for k in (True, False)}
         for step in steps.values():  # warm-up: the kernel's build, the allocator
             step.run()
-        times = {fused: {p: [] for p in phases} for fused in steps}
+        times = {k: {p: [] for p in phases} for k in steps}
         for _ in range(args.train_repeats):
-            for fused, step in steps.items():
+            for kernel_on, step in steps.items():
                 for phase, seconds in step.run().items():
-                    times[fused][phase].append(seconds)
+                    times[kernel_on][phase].append(seconds)
         median = {
-            fused: {p: statistics.median(t) for p, t in by_phase.items()}
-            for fused, by_phase in times.items()
+            k: {p: statistics.median(t) for p, t in by_phase.items()}
+            for k, by_phase in times.items()
         }
         nodes = len(steps[True].sample()["xyz"][0])
-        for fused in (True, False):
+        for kernel_on in (True, False):
             probe = probe_memory(
                 {
                     "kind": "training",
                     "preset": preset,
                     "points": args.scene_points,
-                    "fused": fused,
+                    "fused": kernel_on,
                     "threads": args.threads,
                 }
             )
             peak = f"{probe['peak_mb']:.0f}" if "peak_mb" in probe else probe["error"]
-            m = median[fused]
+            m = median[kernel_on]
             rows.append(
                 [
                     preset,
-                    "fused" if fused else "pytorch",
+                    "fused" if kernel_on else "pytorch",
                     str(nodes),
                     *(f"{m[p] * 1e3:.0f}" for p in phases),
                     f"{sum(m.values()) * 1e3:.0f}",
@@ -260,8 +260,12 @@ def bench_other_costs(report: Report, args) -> None:
         at_k = big[sampling.farthest_point_indices(big, k)]
         reached = float(cKDTree(at_k).query(big)[0].max()) * (1 + 1e-6)
         row(
-            f"FPS {n} -> spacing {100 * reached:.1f} cm, spaced (sampling.py)",
+            f"FPS {n} -> spacing {100 * reached:.1f} cm, spaced (sampling.py, C++)",
             lambda b=big, d=reached: sampling.spaced_indices(b, d),
+        )
+        row(
+            f"FPS {n} -> spacing {100 * reached:.1f} cm, spaced (numpy, its fallback)",
+            lambda b=big, d=reached: sampling.spaced_indices_numpy(b, d),
         )
     vox, vox_rgb = voxel_downsample(raw_xyz, raw_rgb, 0.01)
     pos = torch.as_tensor(vox, dtype=torch.float32)

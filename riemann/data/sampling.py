@@ -14,10 +14,16 @@ else is in the scene.
 from __future__ import annotations
 
 import itertools
+from functools import cache
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import open3d as o3d
+import torch
 from scipy.spatial import cKDTree
+
+from riemann import native
 
 
 def farthest_point_indices(xyz: np.ndarray, k: int, start: int = 0) -> np.ndarray:
@@ -47,6 +53,17 @@ def farthest_point_sample(
     return xyz[idx], rgb[idx]
 
 
+@cache
+def _spacing_extension() -> ModuleType | None:
+    return native.load(
+        "riemann_spacing",
+        Path(__file__).with_name("csrc") / "spacing.cpp",
+        "the spaced sampler",
+        "spaced samples use numpy",
+        ("-ffp-contract=off",),  # the squared distances of the numpy path, to the last bit
+    )
+
+
 def spaced_indices(xyz: np.ndarray, spacing: float, start: int = 0) -> np.ndarray:
     """Sorted indices of a farthest-point sample of ``xyz`` (N, 3) from ``start`` that stops
     once every point lies within ``spacing`` of a kept one, instead of at a count.
@@ -54,17 +71,29 @@ def spaced_indices(xyz: np.ndarray, spacing: float, start: int = 0) -> np.ndarra
     No two kept points are closer than ``spacing``, and an object keeps the same density
     whatever else is in the cloud. Where a budget stopped at that spacing it keeps the same
     points. It depends on distances alone, so a rigid motion keeps the same indices.
-    open3d's sampler stops at a count only: it picks the sample's head (a third of the
-    points, or a third of that while the head reaches the spacing), and a numpy loop goes
-    on from there, dropping the points already within ``spacing``, which can be neither
-    picked nor matter.
+    It runs in C++ (``csrc/spacing.cpp``: each pick visits only the points it can bring
+    closer, a grid one spacing wide finds them); where that cannot be built, in numpy
+    (:func:`spaced_indices_numpy`).
     """
     if spacing <= 0:
         raise ValueError(f"spacing must be positive, got {spacing}")
     n = len(xyz)
     if not 0 <= start < n:
         raise ValueError(f"start must index one of the {n} points, got {start}")
+    module = _spacing_extension()
+    if module is None:
+        return spaced_indices_numpy(xyz, spacing, start)
+    pts = torch.from_numpy(np.ascontiguousarray(xyz, dtype=np.float64))
+    return module.spaced_indices(pts, float(spacing), int(start)).numpy()
+
+
+def spaced_indices_numpy(xyz: np.ndarray, spacing: float, start: int = 0) -> np.ndarray:
+    """:func:`spaced_indices` without the C++ extension. open3d's sampler stops at a count
+    only: it picks the sample's head (a third of the points, or a third of that while the
+    head reaches the spacing), and a numpy loop goes on from there, dropping the points
+    already within ``spacing``, which can be neither picked nor matter."""
     pts = np.asarray(xyz, dtype=np.float64)
+    n = len(pts)
     limit = spacing**2
     size = max(n // 3, 1)
     while True:  # a head short of the spacing; a third as long while it goes past it

@@ -9,7 +9,6 @@ from e3nn import o3
 from e3nn.nn import Gate
 from torch import nn
 
-
 # e3nn's smooth_finite basis: 1.14136 e^2 soft_unit_step(1 + d) soft_unit_step(1 - d), its
 # constant rounded to float32 as e3nn computes it.
 SMOOTH_FINITE_SCALE = float(1.14136 * torch.exp(torch.tensor(2.0)))

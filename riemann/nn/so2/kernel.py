@@ -8,31 +8,23 @@ Its backward pass (:class:`FusedAttention`) keeps nothing per edge: it recompute
 block of edges' messages and runs the same steps in reverse, so training through it holds
 a few numbers per node and head instead of the PyTorch path's intermediates.
 
-It is built on first use with ``torch.utils.cpp_extension`` (ninja and a C++ compiler; about
-40 s, then cached under ``$TORCH_EXTENSIONS_DIR``, by default ``~/.cache/torch_extensions``,
-per torch and Python version).
-The build is tuned to the CPU it runs on (``-march=native``), so the cache entry is named
-after the CPU's instruction sets. Where it cannot be built, the layers keep the PyTorch path
-and a warning says why; ``Execution(fused=False)`` (:mod:`riemann.nn.so2.execution`)
-keeps a backbone off it.
+It is built on first use (:mod:`riemann.native`: about 40 s, then cached). Where it cannot
+be built, the layers keep the PyTorch path and a warning says why;
+``Execution(fused=False)`` (:mod:`riemann.nn.so2.execution`) keeps a backbone off it.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
-import sys
-import time
-import warnings
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from types import ModuleType
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import torch
 from torch.autograd.function import once_differentiable
 
+from riemann import native
 from riemann.nn.wigner import frame_constants
 
 if TYPE_CHECKING:
@@ -42,72 +34,16 @@ SOURCE = Path(__file__).with_name("csrc") / "so2_attention.cpp"
 LANES = 16  # slots per block of edges in the kernel
 
 
-def _cpu_tag() -> str:
-    """A short hash of the CPU's instruction-set flags, so that a shared cache never hands
-    a build tuned for one CPU to another."""
-    try:
-        flags = next(
-            line
-            for line in Path("/proc/cpuinfo").read_text().splitlines()
-            if line.startswith("flags")
-        )
-    except (OSError, StopIteration):
-        flags = "unknown"
-    return hashlib.sha1(flags.encode()).hexdigest()[:8]
-
-
-def clear_stale_lock(directory: Path, max_age_s: float = 600.0) -> bool:
-    """Remove the build lock a killed build left behind (torch would wait on it forever; a
-    build takes under a minute). Returns whether there was one."""
-    lock = directory / "lock"
-    try:
-        stale = time.time() - lock.stat().st_mtime > max_age_s
-    except FileNotFoundError:
-        return False
-    if stale:
-        lock.unlink(missing_ok=True)
-    return stale
-
-
 @cache
 def kernel() -> ModuleType | None:
     """The compiled extension, or None (with a warning) where it cannot be built."""
-    from torch.utils import cpp_extension
-
-    name = f"riemann_so2_attention_{_cpu_tag()}"
-    root = os.environ.get("TORCH_EXTENSIONS_DIR") or cpp_extension.get_default_build_root()
-    python = "{}{}".format(*sys.version_info[:2])
-    build = Path(root) / f"riemann-torch{torch.__version__}-py{python}" / name
-    try:
-        build.mkdir(parents=True, exist_ok=True)
-        clear_stale_lock(build)
-        if not any(build.glob("*.so")):  # the first use on this machine: say why it waits
-            print(
-                "riemann: building the fused so2 kernel for this CPU (once, about 40 s)",
-                file=sys.stderr,
-                flush=True,
-            )
-        return cpp_extension.load(
-            name=name,
-            sources=[str(SOURCE)],
-            build_directory=str(build),
-            extra_cflags=[
-                "-O3",
-                "-march=native",
-                "-mprefer-vector-width=512",
-                "-ffp-contract=fast",
-                "-fno-trapping-math",  # lets comparisons in loops vectorise (if-conversion)
-                "-fopenmp",
-            ],
-            extra_ldflags=["-fopenmp"],
-        )
-    except (OSError, RuntimeError, ImportError) as error:  # no compiler, ninja or headers
-        warnings.warn(
-            f"riemann: the fused SO(2) kernel could not be built ({error}); "
-            "the so2 layers use the PyTorch path",
-            stacklevel=2,
-        )
-        return None
+    return native.load(
+        "riemann_so2_attention",
+        SOURCE,
+        "the fused SO(2) kernel",
+        "the so2 layers use the PyTorch path",
+        ("-ffp-contract=fast",),
+    )
 
 
 @cache
@@ -191,7 +127,9 @@ class FusedAttention(torch.autograd.Function):
         )
         ctx.constants, ctx.edges = constants, edges
         # The radial basis is the graph's (ctx.edges), unless it is an input of its own.
-        ctx.save_for_backward(x, q, emb if emb.requires_grad else None, *weights, total, lse, pooled)
+        ctx.save_for_backward(
+            x, q, emb if emb.requires_grad else None, *weights, total, lse, pooled
+        )
         return total, gates
 
     @staticmethod
@@ -211,7 +149,11 @@ class FusedAttention(torch.autograd.Function):
             ctx.needs_input_grad[4],
         )
         grads = (d_x, d_q, d_emb, *d_weights)
-        return None, None, *(g if need else None for g, need in zip(grads, ctx.needs_input_grad[2:], strict=True))
+        return (
+            None,
+            None,
+            *(g if need else None for g, need in zip(grads, ctx.needs_input_grad[2:], strict=True)),
+        )
 
 
 def _loaded() -> ModuleType:
