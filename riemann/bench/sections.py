@@ -224,8 +224,9 @@ def bench_training(report: Report, args) -> None:
     report.add(
         f"{args.train_repeats} interleaved steps per path after one warm-up each. Through "
         "the kernel the backward pass keeps no per-edge intermediate (it recomputes each "
-        "block's messages): a log normaliser and the pooled order-0 inputs per node and "
-        "head; the PyTorch path keeps about 9 kB per edge and layer at degree 4, 8 channels.",
+        "block's messages): the softmax's peak and normaliser and the pooled order-0 "
+        "inputs per node and head; the PyTorch path keeps about 9 kB per edge and layer at "
+        "degree 4, 8 channels.",
         "",
     )
 

@@ -115,27 +115,27 @@ class FusedAttention(torch.autograd.Function):
     """:func:`so2_attention` with its gradients, computed by the kernel: of the source
     features, the queries, the radial basis and every weight (the edge vectors, plain
     geometry, get none: :class:`SO2Backbone` keeps a graph whose vectors need gradients on
-    the PyTorch path). The forward pass saves, besides its inputs and outputs, one log
-    normaliser per node and head and the pooled order-0 inputs (H (l_in + 1) C per node):
-    no memory per edge."""
+    the PyTorch path). The forward pass saves, besides its inputs and outputs, each
+    head's peak logit and normaliser and the pooled order-0 inputs (H (l_in + 3) C numbers
+    per node): no memory per edge."""
 
     @staticmethod
     def forward(ctx, constants, edges, x, q, emb, *weights):
         module = _loaded()
-        total, gates, lse, pooled = module.forward(
+        total, gates, softmax, pooled = module.forward(
             _inputs(module, constants, edges, x, q, emb, weights)
         )
         ctx.constants, ctx.edges = constants, edges
         # The radial basis is the graph's (ctx.edges), unless it is an input of its own.
         ctx.save_for_backward(
-            x, q, emb if emb.requires_grad else None, *weights, total, lse, pooled
+            x, q, emb if emb.requires_grad else None, *weights, total, softmax, pooled
         )
         return total, gates
 
     @staticmethod
     @once_differentiable
     def backward(ctx, d_total, d_gates):
-        x, q, emb, *weights, total, lse, pooled = ctx.saved_tensors
+        x, q, emb, *weights, total, softmax, pooled = ctx.saved_tensors
         module = _loaded()
         emb = ctx.edges.emb if emb is None else emb
         inputs = _inputs(module, ctx.constants, ctx.edges, x, q, emb, tuple(weights))
@@ -144,7 +144,7 @@ class FusedAttention(torch.autograd.Function):
             d_total.contiguous(),
             d_gates.contiguous(),
             total,
-            lse,
+            softmax,
             pooled,
             ctx.needs_input_grad[4],
         )

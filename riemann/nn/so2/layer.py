@@ -31,7 +31,12 @@ from torch.utils.checkpoint import checkpoint
 
 from riemann.nn.backbone import BackboneConfig, LayerStack, hidden_irreps, register_backbone
 from riemann.nn.graph import Graph
-from riemann.nn.layers import EquivariantRMSNorm, dense_neighbour_softmax, gated_activation
+from riemann.nn.layers import (
+    EquivariantRMSNorm,
+    dense_neighbour_softmax,
+    gated_activation,
+    linear_matrix,
+)
 from riemann.nn.so2 import kernel
 from riemann.nn.so2.convolution import ConvMaps, SO2Convolution, coefficient_index, so2_convolution
 from riemann.nn.so2.execution import Execution
@@ -218,7 +223,7 @@ class SO2AttentionLayer(nn.Module):
         """``h`` (N, irreps_node.dim) -> (N, hidden.dim)."""
         C = self.channels
         x = h.index_select(1, self.to_coefficients[: h.shape[1]])
-        q = self.query(h).index_select(1, self.to_coefficients)
+        q = h @ linear_matrix(self.query).index_select(1, self.to_coefficients)
         if isinstance(nbrs, EdgeBlocks):
             total, total_gates = self.attend_fused(x, q, nbrs)
         else:
@@ -227,7 +232,8 @@ class SO2AttentionLayer(nn.Module):
             )
         coeffs = total.index_select(1, self.from_coefficients)  # e3nn layout of hidden
         summed = torch.cat([coeffs[:, :C], total_gates, coeffs[:, C:]], -1)  # pre-gate
-        out = self.gate(self.norm(self.value(summed) + self.self_interaction(h)))
+        mixed = summed @ linear_matrix(self.value) + h @ linear_matrix(self.self_interaction)
+        out = self.gate(self.norm(mixed))
         return out + h if self.residual else out
 
 

@@ -10,11 +10,12 @@
 // through memory. Nodes are split between threads with at::parallel_for.
 //
 // The backward pass keeps nothing per edge: the forward pass leaves, per node and head, the
-// log of the softmax's normaliser and the attention-weighted order-0 inputs (what the gates
-// are made of), and the backward pass recomputes each block's messages from the inputs,
+// softmax's peak logit and normaliser and the attention-weighted order-0 inputs (what the
+// gates are made of), and the backward pass recomputes each block's messages from the inputs,
 // then runs the same steps in reverse order in the same blocks. Gradients of the weights
 // and of the source features (a source feeds many nodes) are summed in one buffer per
-// thread, then across threads.
+// thread, in double whatever T (sums over every edge: float32 would lose digits that
+// the PyTorch path's blocked products keep), then across threads.
 //
 // Layouts: a "row" is one order-major coefficient r (riemann.nn.wigner.order_major_layout)
 // and holds C channels; a buffer holds row r, channel c, edge e of the block at
@@ -77,7 +78,7 @@ struct Layer {
   T logit_scale;
   T* total;   // (N, K * C)
   T* gates;   // (N, G)
-  T* lse;     // (N, H) log of each head's softmax normaliser, for the backward pass
+  T* softmax;  // (N, H, 2) each head's peak logit and 1 / normaliser, for the backward
   T* pooled;  // (N, H * (l_in + 1) C) attention-weighted scaled order-0 inputs, likewise
 };
 
@@ -373,7 +374,8 @@ void node_attention(const Layer<T>& l, int64_t n, Workspace<T>& ws) {
       total[r * C + c] = lane_sum(ws.total.data() + (r * C + c) * W) * ws.sum[c / per_head];
   for (int64_t i = 0; l.G && i < l.H * in0; ++i) ws.pooled[i] = lane_sum(ws.pooled.data() + i * W);
   for (int64_t h = 0; h < l.H; ++h) {
-    l.lse[n * l.H + h] = ws.peak[h] - std::log(ws.sum[h]);  // now 1 / sum
+    l.softmax[2 * (n * l.H + h)] = ws.peak[h];
+    l.softmax[2 * (n * l.H + h) + 1] = ws.sum[h];  // now 1 / sum
     for (int64_t i = 0; i < in0; ++i)
       l.pooled[(n * l.H + h) * in0 + i] = l.G ? ws.pooled[h * in0 + i] * ws.sum[h] : T(0);
   }
@@ -398,7 +400,7 @@ constexpr int64_t padded(int64_t cols) { return (cols + W - 1) / W * W; }
 // registers.
 template <typename T>
 void outer_accumulate(const T* __restrict__ dout, int64_t rows_out, const T* __restrict__ in,
-                      int64_t cols, T* __restrict__ acc, int64_t ld, T* __restrict__ scratch) {
+                      int64_t cols, double* __restrict__ acc, int64_t ld, T* __restrict__ scratch) {
   const int64_t stride = padded(cols);
   for (int64_t e = 0; e < W; ++e) {
     for (int64_t i = 0; i < cols; ++i) scratch[e * stride + i] = in[i * W + e];
@@ -431,7 +433,7 @@ struct Backward {
   const T* d_total;  // (N, K * C)
   const T* d_gates;  // (N, G)
   const T* total;    // (N, K * C) forward outputs
-  const T* lse;      // (N, H)
+  const T* softmax;  // (N, H, 2)
   const T* pooled;   // (N, H * in0)
   const T* w0t;      // (in0, out0): W0's message rows, transposed
   std::vector<const T*> blocks_t;  // each block, transposed
@@ -459,7 +461,7 @@ struct BackwardWorkspace {
 
 // acc[r] += sum over the block's slots of d[r]: a bias gradient.
 template <typename T>
-void bias_accumulate(const T* __restrict__ d, int64_t rows, T* __restrict__ acc) {
+void bias_accumulate(const T* __restrict__ d, int64_t rows, double* __restrict__ acc) {
   for (int64_t r = 0; r < rows; ++r) acc[r] += lane_sum(d + r * W);
 }
 
@@ -501,11 +503,13 @@ void attention_backward(const Layer<T>& l, const Backward<T>& g, int64_t n, int6
 #pragma omp simd
       for (int64_t e = 0; e < W; ++e) d_alpha[e] += p * x[e];
     }
-    const T lse = g.lse[n * l.H + h];
+    const T peak = g.softmax[2 * (n * l.H + h)], inverse = g.softmax[2 * (n * l.H + h) + 1];
     T* alpha = ws.alpha.data() + h * W;
     T* d_logit = ws.d_logit.data() + h * W;
     for (int64_t e = 0; e < W; ++e) {
-      alpha[e] = envelope[e] > 0 ? std::exp(logits[e] * l.logit_scale - lse) * envelope[e] : T(0);
+      alpha[e] = envelope[e] > 0
+                     ? std::exp(logits[e] * l.logit_scale - peak) * envelope[e] * inverse
+                     : T(0);
       d_logit[e] = l.logit_scale * alpha[e] * (d_alpha[e] - ws.dot[h]);
     }
   }
@@ -514,7 +518,7 @@ void attention_backward(const Layer<T>& l, const Backward<T>& g, int64_t n, int6
 // The gradients of one block's scaled inputs (into ws.d_in, edge frame) from those of its
 // messages, and of the SO(2) maps (into acc).
 template <typename T>
-void maps_backward(const Layer<T>& l, const Backward<T>& g, BackwardWorkspace<T>& ws, T* acc) {
+void maps_backward(const Layer<T>& l, const Backward<T>& g, BackwardWorkspace<T>& ws, double* acc) {
   const int64_t C = l.C, in0 = (l.l_in + 1) * C, out0 = (l.lmax + 1) * C;
   const T* d_y = ws.d_msg.data();
   const T* inputs = ws.fw.a.data();
@@ -543,7 +547,7 @@ void maps_backward(const Layer<T>& l, const Backward<T>& g, BackwardWorkspace<T>
 // inputs, the MLP's weights (and the radial basis, where asked) get theirs.
 template <typename T>
 void radial_backward(const Layer<T>& l, const Backward<T>& g, int64_t blk,
-                     BackwardWorkspace<T>& ws, T* acc) {
+                     BackwardWorkspace<T>& ws, double* acc) {
   const int64_t in_entries = l.K_in * l.C;
   T* d_scale = ws.d_scale.data();
   std::fill(ws.d_scale.begin(), ws.d_scale.end(), T(0));
@@ -576,7 +580,7 @@ void radial_backward(const Layer<T>& l, const Backward<T>& g, int64_t blk,
 
 template <typename T>
 void node_backward(const Layer<T>& l, const Backward<T>& g, int64_t n, BackwardWorkspace<T>& ws,
-                   T* acc) {
+                   double* acc) {
   const int64_t K = l.K, C = l.C, KC = K * C, in_entries = l.K_in * C, width = C * W;
   const int64_t in0 = (l.l_in + 1) * C, per_head = C / l.H, gates_per_head = l.G / l.H;
   const T* d_total = g.d_total + n * KC;
@@ -588,7 +592,7 @@ void node_backward(const Layer<T>& l, const Backward<T>& g, int64_t n, BackwardW
   for (int64_t gate = 0; gate < l.G; ++gate) {
     const T d = g.d_gates[n * l.G + gate];
     const int64_t h = gate / gates_per_head;
-    T* d_w0 = acc + g.w0 + gate * in0;
+    double* d_w0 = acc + g.w0 + gate * in0;
     for (int64_t i = 0; i < in0; ++i) {
       d_w0[i] += d * pooled[h * in0 + i];
       ws.d_pooled[h * in0 + i] += d * l.w0[gate * in0 + i];
@@ -604,7 +608,7 @@ void node_backward(const Layer<T>& l, const Backward<T>& g, int64_t n, BackwardW
     ws.dot[h] = s;
   }
   std::fill(ws.d_q.begin(), ws.d_q.end(), T(0));
-  T* d_x = acc + g.x;
+  double* d_x = acc + g.x;
   for (int64_t blk = l.ptr[n]; blk < l.ptr[n + 1]; ++blk) {
     const T* envelope = l.envelope + blk * W;
     bool live = false;
@@ -649,7 +653,7 @@ void node_backward(const Layer<T>& l, const Backward<T>& g, int64_t n, BackwardW
     }
     for (int64_t e = 0; e < W; ++e) {  // scatter to the sources
       if (envelope[e] <= 0) continue;
-      T* __restrict__ dx = d_x + l.src[blk * W + e] * in_entries;
+      double* __restrict__ dx = d_x + l.src[blk * W + e] * in_entries;
       for (int64_t i = 0; i < in_entries; ++i) dx[i] += d_in[i * W + e];
     }
   }
@@ -806,36 +810,36 @@ std::vector<torch::Tensor> forward(const LayerInputs& in) {
   const int64_t N = in.nodes();
   auto total = torch::empty({N, in.coefficients() * in.channels}, in.x.options());
   auto gate_sums = torch::empty({N, in.gates}, in.x.options());
-  auto lse = torch::empty({N, in.heads}, in.x.options());
+  auto softmax = torch::empty({N, in.heads, 2}, in.x.options());
   auto pooled = torch::empty({N, in.heads * in.order0_inputs()}, in.x.options());
   AT_DISPATCH_FLOATING_TYPES(in.x.scalar_type(), "so2_attention", [&] {
     Layer<scalar_t> l = in.layer<scalar_t>();
     l.total = total.data_ptr<scalar_t>();
     l.gates = gate_sums.data_ptr<scalar_t>();
-    l.lse = lse.data_ptr<scalar_t>();
+    l.softmax = softmax.data_ptr<scalar_t>();
     l.pooled = pooled.data_ptr<scalar_t>();
     at::parallel_for(0, N, 16, [&](int64_t begin, int64_t end) {
       Workspace<scalar_t> ws(l);
       for (int64_t n = begin; n < end; ++n) node_attention(l, n, ws);
     });
   });
-  return {total, gate_sums, lse, pooled};
+  return {total, gate_sums, softmax, pooled};
 }
 
 // Gradients of x, q, emb (an undefined tensor unless `emb_gradient`), the six radial
 // tensors, W0 and each block, from those of the message and gate sums and the forward's
 // four outputs.
 std::vector<torch::Tensor> backward(const LayerInputs& in, torch::Tensor d_total,
-                                    torch::Tensor d_gates, torch::Tensor total, torch::Tensor lse,
+                                    torch::Tensor d_gates, torch::Tensor total, torch::Tensor softmax,
                                     torch::Tensor pooled, bool emb_gradient) {
   const auto dtype = in.x.scalar_type();
   for (auto [t, name] : {std::pair{&d_total, "d_total"}, {&d_gates, "d_gates"},
-                         {&total, "total"}, {&lse, "lse"}, {&pooled, "pooled"}})
+                         {&total, "total"}, {&softmax, "softmax"}, {&pooled, "pooled"}})
     check(*t, name, dtype);
   const int64_t N = in.nodes(), KC = in.coefficients() * in.channels;
   TORCH_CHECK(d_total.sizes() == total.sizes() && total.size(0) == N && total.size(1) == KC &&
                   d_gates.size(0) == N && d_gates.size(1) == in.gates &&
-                  lse.size(0) == N && lse.size(1) == in.heads && pooled.size(0) == N &&
+                  softmax.size(0) == N && softmax.size(1) == in.heads && softmax.size(2) == 2 && pooled.size(0) == N &&
                   pooled.size(1) == in.heads * in.order0_inputs(),
               "so2_attention: the gradients and saved outputs do not match the layer");
   // Transposed weights, so that the backward products run as the forward's do.
@@ -850,7 +854,7 @@ std::vector<torch::Tensor> backward(const LayerInputs& in, torch::Tensor d_total
   std::vector<int64_t> offsets{0};
   for (auto& t : shapes) offsets.push_back(offsets.back() + t.numel());
   const int64_t threads = at::get_num_threads();
-  auto per_thread = torch::zeros({threads, offsets.back()}, in.x.options());
+  auto per_thread = torch::zeros({threads, offsets.back()}, in.x.options().dtype(torch::kDouble));
   auto d_q = torch::empty_like(in.q);
   auto d_emb = emb_gradient ? torch::zeros_like(in.emb) : torch::Tensor();
   AT_DISPATCH_FLOATING_TYPES(dtype, "so2_attention_backward", [&] {
@@ -859,7 +863,7 @@ std::vector<torch::Tensor> backward(const LayerInputs& in, torch::Tensor d_total
     g.d_total = d_total.data_ptr<scalar_t>();
     g.d_gates = d_gates.data_ptr<scalar_t>();
     g.total = total.data_ptr<scalar_t>();
-    g.lse = lse.data_ptr<scalar_t>();
+    g.softmax = softmax.data_ptr<scalar_t>();
     g.pooled = pooled.data_ptr<scalar_t>();
     g.w0t = transposed[0].data_ptr<scalar_t>();
     g.w1t = transposed[1].data_ptr<scalar_t>();
@@ -879,17 +883,17 @@ std::vector<torch::Tensor> backward(const LayerInputs& in, torch::Tensor d_total
     g.w0 = offsets[7];
     for (size_t m = 8; m + 1 < offsets.size(); ++m) g.blocks.push_back(offsets[m]);
     g.size = offsets.back();
-    scalar_t* buffers = per_thread.data_ptr<scalar_t>();
+    double* buffers = per_thread.data_ptr<double>();
     at::parallel_for(0, N, 16, [&](int64_t begin, int64_t end) {
       BackwardWorkspace<scalar_t> ws(l);
-      scalar_t* acc = buffers + at::get_thread_num() * g.size;
+      double* acc = buffers + at::get_thread_num() * g.size;
       for (int64_t n = begin; n < end; ++n) node_backward(l, g, n, ws, acc);
     });
   });
   auto summed = per_thread.sum(0);
   std::vector<torch::Tensor> grads;
   for (size_t k = 0; k < shapes.size(); ++k) {
-    auto grad = summed.slice(0, offsets[k], offsets[k + 1]).view(shapes[k].sizes());
+    auto grad = summed.slice(0, offsets[k], offsets[k + 1]).view(shapes[k].sizes()).to(dtype);
     grads.push_back(grad);
     if (k == 0) {
       grads.push_back(d_q);
