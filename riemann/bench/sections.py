@@ -162,7 +162,8 @@ def bench_training(report: Report, args) -> None:
     phases = ("sample", "forward", "backward", "optimiser")
     report.add(
         f"## Training step per preset (so2 backbone, batch 1, a synthetic {args.scene_points}"
-        "-point scene): median ms, fused kernel against the PyTorch path, interleaved",
+        "-point scene on a 0.7 m table): median ms, fused kernel against the PyTorch path, "
+        "interleaved",
         "",
         "`sample`: drawing a training sample (pre-processing and augmentation, as the data "
         "module does every step); `forward`: the loss under teacher forcing; `backward`; "

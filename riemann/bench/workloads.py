@@ -102,7 +102,7 @@ class TrainingStep:
         self.policy = RiEMannPolicy.from_yaml(TRAINING_PRESETS[preset], {"backbone": "so2"})
         self.policy.train()
         set_execution(self.policy, fused=fused)
-        demo = synthetic_demo(0, num_points=points)
+        demo = synthetic_demo(0, num_points=points, table_half_size=0.35)  # as scene(spacing=None)
         self.dataset = DemoDataset([demo], self.policy.config.preprocess, ColorAugmentation())
         self.loss = LossConfig()
         self.optimiser = torch.optim.Adam(self.policy.parameters(), lr=1e-3)
