@@ -35,6 +35,16 @@ def _sparse_cloud(seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     return pos, torch.randn(len(pos), 4, generator=g, dtype=torch.float64)
 
 
+def _three_layers(lmax: int, heads: int) -> torch.nn.Module:
+    """A float64 so2 network of degree ``lmax`` with outputs of every degree up to it."""
+    torch.manual_seed(lmax)
+    config = BackboneConfig(
+        layers=3, max_degree=lmax, channels=4, heads=heads, radius=0.35, max_neighbors=40
+    )
+    irreps_out = o3.Irreps([(2, (l, 1)) for l in range(lmax + 1)])
+    return build_backbone("so2", "4x0e", irreps_out, config).double()
+
+
 def _both_paths(net: torch.nn.Module, pos: torch.Tensor, feats: torch.Tensor):
     with torch.no_grad():
         set_execution(net, fused=False)
@@ -45,12 +55,7 @@ def _both_paths(net: torch.nn.Module, pos: torch.Tensor, feats: torch.Tensor):
 
 @pytest.mark.parametrize(("lmax", "heads"), [(0, 1), (1, 1), (2, 2), (3, 1), (4, 2)])
 def test_fused_kernel_gives_the_pytorch_outputs_in_float64(lmax, heads):
-    torch.manual_seed(lmax)
-    config = BackboneConfig(
-        layers=3, max_degree=lmax, channels=4, heads=heads, radius=0.35, max_neighbors=40
-    )
-    irreps_out = o3.Irreps([(2, (l, 1)) for l in range(lmax + 1)])
-    net = build_backbone("so2", "4x0e", irreps_out, config).double()
+    net = _three_layers(lmax, heads)
     pos, feats = _sparse_cloud()
     degree = torch.bincount(radius_graph(pos, 0.35, 40).dst, minlength=len(pos))
     assert degree.min() == 0 and degree.max() > 2 * fused.LANES and (degree == 1).any()
@@ -140,12 +145,7 @@ def _training_gradients(net, pos, feats, fused_kernel: bool) -> list[torch.Tenso
 
 @pytest.mark.parametrize(("lmax", "heads"), [(0, 1), (2, 2), (4, 1)])
 def test_training_through_the_kernel_gives_the_pytorch_gradients_in_float64(lmax, heads):
-    torch.manual_seed(lmax)
-    config = BackboneConfig(
-        layers=3, max_degree=lmax, channels=4, heads=heads, radius=0.35, max_neighbors=40
-    )
-    irreps_out = o3.Irreps([(2, (l, 1)) for l in range(lmax + 1)])
-    net = build_backbone("so2", "4x0e", irreps_out, config).double()
+    net = _three_layers(lmax, heads)
     pos, feats = _sparse_cloud()
     reference = _training_gradients(net, pos, feats, fused_kernel=False)
     kernel = _training_gradients(net, pos, feats, fused_kernel=True)
