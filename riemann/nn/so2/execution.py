@@ -17,8 +17,8 @@ class Execution:
     (:mod:`riemann.nn.so2.kernel`) where it builds, forward and backward. Its backward
     pass recomputes each block of edges' messages and keeps nothing per edge (the
     softmax's peak and normaliser and the pooled order-0 inputs per node and head). A
-    sim-preset training step runs about 2.7x faster than on the PyTorch path
-    (``python -m riemann.bench --sections training``).
+    sim-preset training step runs about 2.3x faster than on the PyTorch path, the paper
+    preset's 2.8x (``python -m riemann.bench --sections training``).
 
     ``compiled``: the PyTorch path's per-edge work through ``torch.compile`` (other
     devices, or where the kernel is off): that path 1.6x faster at the paper preset
