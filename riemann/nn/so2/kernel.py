@@ -116,8 +116,8 @@ class FusedAttention(torch.autograd.Function):
     features, the queries, the radial basis and every weight (the edge vectors, plain
     geometry, get none: :class:`SO2Backbone` keeps a graph whose vectors need gradients on
     the PyTorch path). The forward pass saves, besides its inputs and outputs, each
-    head's peak logit and normaliser and the pooled order-0 inputs (H (l_in + 3) C numbers
-    per node): no memory per edge."""
+    head's peak logit and normaliser and the pooled order-0 inputs (H ((l_in + 1) C + 2)
+    numbers per node): no memory per edge."""
 
     @staticmethod
     def forward(ctx, constants, edges, x, q, emb, *weights):
