@@ -20,6 +20,8 @@ from types import ModuleType
 
 import torch
 
+HEADERS = Path(__file__).with_name("csrc")  # headers shared by several extensions
+
 FLAGS = (
     "-O3",
     "-march=native",
@@ -56,14 +58,27 @@ def clear_stale_lock(directory: Path, max_age_s: float = 600.0) -> bool:
     return stale
 
 
+def headers_tag(headers: tuple[str, ...]) -> str:
+    """A short hash of the shared headers a source includes: torch rebuilds an extension
+    when its source changes, not when a header does, so the header's text names the build."""
+    text = b"".join((HEADERS / h).read_bytes() for h in headers)
+    return hashlib.sha1(text).hexdigest()[:8]
+
+
 def load(
-    name: str, source: Path, what: str, fallback: str, extra_flags: tuple[str, ...] = ()
+    name: str,
+    source: Path,
+    what: str,
+    fallback: str,
+    extra_flags: tuple[str, ...] = (),
+    headers: tuple[str, ...] = (),
 ) -> ModuleType | None:
-    """The extension ``name`` built from ``source``, or None with a warning that says
-    ``what`` could not be built and that ``fallback`` runs instead."""
+    """The extension ``name`` built from ``source`` (which may include ``headers`` of
+    ``riemann/csrc``), or None with a warning that says ``what`` could not be built and
+    that ``fallback`` runs instead."""
     from torch.utils import cpp_extension
 
-    name = f"{name}_{cpu_tag()}"
+    name = f"{name}_{cpu_tag()}" + (f"_{headers_tag(headers)}" if headers else "")
     root = os.environ.get("TORCH_EXTENSIONS_DIR") or cpp_extension.get_default_build_root()
     python = "{}{}".format(*sys.version_info[:2])
     build = Path(root) / f"riemann-torch{torch.__version__}-py{python}" / name
@@ -77,6 +92,7 @@ def load(
             sources=[str(source)],
             build_directory=str(build),
             extra_cflags=[*FLAGS, *extra_flags],
+            extra_include_paths=[str(HEADERS)],
             extra_ldflags=["-fopenmp"],
         )
     except (OSError, RuntimeError, ImportError) as error:  # no compiler, ninja or headers

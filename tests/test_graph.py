@@ -10,7 +10,7 @@ import torch
 from e3nn.math import soft_one_hot_linspace
 
 from riemann.nn import graph as graph_module
-from riemann.nn.graph import Graph, radius_graph_kdtree, radius_graph_torch
+from riemann.nn.graph import Graph, radius_graph_grid, radius_graph_kdtree, radius_graph_torch
 from riemann.nn.layers import RadialEmbedding
 
 
@@ -26,6 +26,47 @@ def test_kdtree_and_torch_paths_give_the_same_edges(max_neighbors, generator):
     b = radius_graph_torch(pos, 0.05, max_neighbors, batch, block=128)
     assert edge_set(*a) == edge_set(*b)
     assert len(a[0]) > 0
+
+
+@pytest.mark.parametrize("max_neighbors", [4, 16, 1000])
+def test_the_grid_search_gives_the_kdtrees_edges_nearest_first(max_neighbors, generator):
+    assert graph_module._extension() is not None, "no C++ toolchain to build it"
+    pos = torch.rand(3000, 3, generator=generator, dtype=torch.float64) * 0.3
+    pos[:1000] *= torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64)  # a table, a volume
+    batch = torch.repeat_interleave(torch.arange(3), torch.tensor([1200, 1500, 300]))
+    src, dst = radius_graph_grid(pos, 0.04, max_neighbors, batch)
+    assert edge_set(src, dst) == edge_set(*radius_graph_kdtree(pos, 0.04, max_neighbors, batch))
+    assert (dst[1:] >= dst[:-1]).all()
+    d = (pos[src] - pos[dst]).norm(dim=-1)
+    same = dst[1:] == dst[:-1]
+    assert (d[1:][same] >= d[:-1][same]).all()  # each node's neighbours nearest first
+
+
+def test_the_grid_search_breaks_ties_at_the_cap_by_index():
+    # A point with eight neighbours at the same distance, three of them kept.
+    corners = torch.tensor([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    shuffle = torch.tensor([0, 5, 2, 7, 1, 3, 8, 4, 6])
+    pos = torch.cat([torch.zeros(1, 3), corners.double()])[shuffle]
+    src, dst = radius_graph_grid(pos, 2.0, 3)
+    assert src[dst == 0].tolist() == [1, 2, 3]
+
+
+def test_a_grid_search_that_cannot_be_built_leaves_the_kdtree(monkeypatch, generator):
+    from torch.utils import cpp_extension
+
+    def fail(**kwargs):
+        raise RuntimeError("no compiler here")
+
+    pos = torch.rand(400, 3, generator=generator, dtype=torch.float64) * 0.2
+    monkeypatch.setattr(cpp_extension, "load", fail)
+    graph_module._extension.cache_clear()
+    try:
+        with pytest.warns(UserWarning, match="no compiler here"):
+            src, dst = radius_graph_grid(pos, 0.05, 8)
+    finally:
+        graph_module._extension.cache_clear()
+        monkeypatch.undo()
+    assert edge_set(src, dst) == edge_set(*radius_graph_kdtree(pos, 0.05, 8))
 
 
 def test_cap_radius_no_self_loops_no_cross_cloud_edges(generator):

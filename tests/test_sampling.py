@@ -1,5 +1,6 @@
-"""The fast farthest-point sampler picks the same points as the reference numpy loop, and the
-spaced sampler the same as a budget that stops where it does, compiled or in numpy."""
+"""The fast farthest-point samplers pick the same points as the reference numpy loop and
+open3d's sampler, and the spaced sampler the same as a budget that stops where it does,
+compiled or not."""
 
 from __future__ import annotations
 
@@ -82,9 +83,20 @@ def _voxel_scene(seed: int) -> np.ndarray:
     return pointcloud.voxel_downsample(xyz, np.zeros_like(xyz), 0.01)[0]
 
 
+@pytest.mark.parametrize(("seed", "k"), [(0, 4096), (1, 500), (2, 2)])
+def test_the_compiled_sampler_keeps_open3ds_points_at_a_count(seed, k):
+    assert sampling._extension() is not None, "no C++ toolchain to build it"
+    clouds = [_voxel_scene(seed), np.random.default_rng(seed).uniform(0, 0.3, size=(6000, 3))]
+    for xyz in clouds:
+        start = int(np.random.default_rng(seed).integers(len(xyz)))
+        fast = sampling.farthest_point_indices(xyz, k, start)
+        assert len(fast) == k and start in fast
+        assert np.array_equal(fast, sampling.farthest_point_indices_open3d(xyz, k, start))
+
+
 @pytest.mark.parametrize(("seed", "spacing"), [(0, 0.0172), (1, 0.012), (2, 0.03), (3, 0.1)])
 def test_the_compiled_spaced_sampler_keeps_the_numpy_samplers_points(seed, spacing):
-    assert sampling._spacing_extension() is not None, "no C++ toolchain to build it"
+    assert sampling._extension() is not None, "no C++ toolchain to build it"
     clouds = [_voxel_scene(seed), np.random.default_rng(seed).uniform(0, 0.3, size=(3000, 3))]
     for xyz in clouds:
         start = int(np.random.default_rng(seed).integers(len(xyz)))
@@ -93,20 +105,22 @@ def test_the_compiled_spaced_sampler_keeps_the_numpy_samplers_points(seed, spaci
         assert np.array_equal(fast, sampling.spaced_indices_numpy(xyz, spacing, start))
 
 
-def test_a_spaced_sampler_that_cannot_be_built_leaves_the_numpy_one(monkeypatch):
+def test_a_sampler_that_cannot_be_built_leaves_open3d_and_numpy(monkeypatch):
     from torch.utils import cpp_extension
 
     def fail(**kwargs):
         raise RuntimeError("no compiler here")
 
     xyz = np.random.default_rng(5).uniform(0, 0.3, size=(2000, 3))
-    expected = sampling.spaced_indices(xyz, 0.03, 11)
+    spaced = sampling.spaced_indices(xyz, 0.03, 11)
+    counted = sampling.farthest_point_indices(xyz, 99, 4)
     monkeypatch.setattr(cpp_extension, "load", fail)
-    sampling._spacing_extension.cache_clear()
+    sampling._extension.cache_clear()
     try:
         with pytest.warns(UserWarning, match="no compiler here"):
-            assert np.array_equal(sampling.spaced_indices(xyz, 0.03, 11), expected)
+            assert np.array_equal(sampling.spaced_indices(xyz, 0.03, 11), spaced)
+        assert np.array_equal(sampling.farthest_point_indices(xyz, 99, 4), counted)
     finally:
-        sampling._spacing_extension.cache_clear()
+        sampling._extension.cache_clear()
         monkeypatch.undo()
-    assert sampling._spacing_extension() is not None
+    assert sampling._extension() is not None

@@ -33,6 +33,7 @@ from riemann.data.demo import read_demo, write_demo
 from riemann.data.pointcloud import crop_to_cube, farthest_point_indices, voxel_downsample
 from riemann.data.synthetic import synthetic_demo
 from riemann.nn import radius_graph, so2
+from riemann.nn.graph import radius_graph_kdtree
 from riemann.nn.layers import RadialEmbedding
 from riemann.nn.so2 import Execution, set_execution
 from riemann.nn.so2 import kernel as fused
@@ -255,8 +256,12 @@ def bench_other_costs(report: Report, args) -> None:
             lambda b=big, k=k: farthest_point_indices(b, k),
         )
         row(
-            f"FPS {n} -> {k}, open3d (sampling.py)",
+            f"FPS {n} -> {k}, C++ (sampling.py)",
             lambda b=big, k=k: sampling.farthest_point_sample(b, b, k),
+        )
+        row(
+            f"FPS {n} -> {k}, open3d (its fallback)",
+            lambda b=big, k=k: sampling.farthest_point_indices_open3d(b, k),
         )
         # the same sample, stopped at the spacing the budget reaches instead of at k
         at_k = big[sampling.farthest_point_indices(big, k)]
@@ -271,7 +276,11 @@ def bench_other_costs(report: Report, args) -> None:
         )
     vox, vox_rgb = voxel_downsample(raw_xyz, raw_rgb, 0.01)
     pos = torch.as_tensor(vox, dtype=torch.float32)
-    row(f"radius graph r=0.1, 32 nbrs ({len(vox)} pts)", lambda: radius_graph(pos, 0.1, 32))
+    row(f"radius graph r=0.1, 32 nbrs ({len(vox)} pts; C++)", lambda: radius_graph(pos, 0.1, 32))
+    row(
+        f"radius graph r=0.1, 32 nbrs ({len(vox)} pts; cKDTree, its fallback)",
+        lambda: radius_graph_kdtree(pos, 0.1, 32),
+    )
     graph = radius_graph(pos, 0.1, 32)
     row(
         f"edge frames, L=4 ({graph.src.numel()} edges; PyTorch path)",

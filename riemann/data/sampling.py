@@ -1,14 +1,17 @@
 """The pipeline's point samplers.
 
-Farthest-point sampling runs through open3d's C++ loop, about 10x faster than a numpy loop
-(``python -m riemann.bench``, ``results/bench/``). The selected set is the
-one of :func:`riemann.data.pointcloud.farthest_point_indices` computed in float64 (same
-start, same greedy rule); it comes back in increasing index order, not in selection
-order, which no consumer of a point cloud depends on.
+Farthest-point sampling, stopped at a count (:func:`farthest_point_indices`) or at a
+spacing (:func:`spaced_indices`), runs in C++ (``csrc/farthest.cpp``: each pick visits only
+the points it can bring closer, through a grid, so a sample costs about O(n log n) instead
+of the O(n k) of updating every point at every pick). Where that cannot be built, open3d's
+C++ loop takes counts and a numpy loop spacings. All pick the same points, those of
+:func:`riemann.data.pointcloud.farthest_point_indices` computed in float64 (same start,
+same greedy rule, ties to the lower index), returned in increasing index order, not in
+selection order, which no consumer of a point cloud depends on
+(``python -m riemann.bench``, ``results/bench/``).
 
-A spaced sample (:func:`spaced_indices`) stops at a distance, not at a count: a count
-spreads over the whole scene's area, so the density it leaves on an object depends on what
-else is in the scene.
+A spaced sample stops at a distance, not at a count: a count spreads over the whole
+scene's area, so the density it leaves on an object depends on what else is in the scene.
 """
 
 from __future__ import annotations
@@ -36,13 +39,23 @@ def farthest_point_indices(xyz: np.ndarray, k: int, start: int = 0) -> np.ndarra
         return np.arange(n)
     if not 0 <= start < n:
         raise ValueError(f"start must index one of the {n} points, got {start}")
+    module = _extension()
+    if module is None:
+        return farthest_point_indices_open3d(xyz, k, start)
+    return module.farthest_indices(_points(xyz), 0.0, int(k), int(start)).numpy()
+
+
+def farthest_point_indices_open3d(xyz: np.ndarray, k: int, start: int = 0) -> np.ndarray:
+    """:func:`farthest_point_indices` without the C++ extension, through open3d's sampler
+    (``0 <= start < len(xyz)``, ``k < len(xyz)``)."""
+    n = len(xyz)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(xyz, np.float64)))
     # open3d keeps per-point attributes through the sampling: carry each point's index.
     tags = np.zeros((n, 3))
     tags[:, 0] = np.arange(n)
     cloud.normals = o3d.utility.Vector3dVector(tags)
     picked = cloud.farthest_point_down_sample(k, start)
-    return np.asarray(picked.normals)[:, 0].astype(np.int64)
+    return np.sort(np.asarray(picked.normals)[:, 0].astype(np.int64))
 
 
 def farthest_point_sample(
@@ -54,14 +67,19 @@ def farthest_point_sample(
 
 
 @cache
-def _spacing_extension() -> ModuleType | None:
+def _extension() -> ModuleType | None:
     return native.load(
-        "riemann_spacing",
-        Path(__file__).with_name("csrc") / "spacing.cpp",
-        "the spaced sampler",
-        "spaced samples use numpy",
-        ("-ffp-contract=off",),  # the squared distances of the numpy path, to the last bit
+        "riemann_farthest",
+        Path(__file__).with_name("csrc") / "farthest.cpp",
+        "the farthest-point sampler",
+        "farthest-point samples use open3d and numpy",
+        ("-ffp-contract=off",),  # the squared distances of numpy and open3d, to the last bit
+        headers=("grid.h",),
     )
+
+
+def _points(xyz: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(xyz, dtype=np.float64))
 
 
 def spaced_indices(xyz: np.ndarray, spacing: float, start: int = 0) -> np.ndarray:
@@ -71,20 +89,17 @@ def spaced_indices(xyz: np.ndarray, spacing: float, start: int = 0) -> np.ndarra
     No two kept points are closer than ``spacing``, and an object keeps the same density
     whatever else is in the cloud. Where a budget stopped at that spacing it keeps the same
     points. It depends on distances alone, so a rigid motion keeps the same indices.
-    It runs in C++ (``csrc/spacing.cpp``: each pick visits only the points it can bring
-    closer, a grid one spacing wide finds them); where that cannot be built, in numpy
-    (:func:`spaced_indices_numpy`).
+    Where the C++ sampler cannot be built, :func:`spaced_indices_numpy` takes it.
     """
     if spacing <= 0:
         raise ValueError(f"spacing must be positive, got {spacing}")
     n = len(xyz)
     if not 0 <= start < n:
         raise ValueError(f"start must index one of the {n} points, got {start}")
-    module = _spacing_extension()
+    module = _extension()
     if module is None:
         return spaced_indices_numpy(xyz, spacing, start)
-    pts = torch.from_numpy(np.ascontiguousarray(xyz, dtype=np.float64))
-    return module.spaced_indices(pts, float(spacing), int(start)).numpy()
+    return module.farthest_indices(_points(xyz), float(spacing), -1, int(start)).numpy()
 
 
 def spaced_indices_numpy(xyz: np.ndarray, spacing: float, start: int = 0) -> np.ndarray:
@@ -97,7 +112,7 @@ def spaced_indices_numpy(xyz: np.ndarray, spacing: float, start: int = 0) -> np.
     limit = spacing**2
     size = max(n // 3, 1)
     while True:  # a head short of the spacing; a third as long while it goes past it
-        head = farthest_point_indices(pts, size, start)
+        head = farthest_point_indices_open3d(pts, size, start)
         nearest = cKDTree(pts[head]).query(pts)[0] ** 2  # to the kept points
         if size == 1 or nearest.max() >= limit:
             break

@@ -1,18 +1,25 @@
 """Radius graphs with a cap on neighbours per point.
 
 The edge set is "the ``max_neighbors`` nearest other points within ``radius``, in the same
-cloud". It depends on distances only, so it is invariant under rigid motions. Three
-implementations give the same set: torch-cluster (when installed), scipy's cKDTree
-(CPU default) and a blocked brute-force search in PyTorch (any device).
+cloud". It depends on distances only, so it is invariant under rigid motions. Four
+implementations give the same set: torch-cluster (when installed), a grid search in C++
+(``csrc/radius_graph.cpp``, the CPU default: ties at the cap to the lower index), scipy's
+cKDTree (where that cannot be built) and a blocked brute-force search in PyTorch (any
+device).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
+
+from riemann import native
 
 try:  # optional compiled kernel; no wheel on PyPI, so it is never required
     import torch_cluster
@@ -73,30 +80,70 @@ def _check(pos: torch.Tensor, batch: torch.Tensor | None) -> torch.Tensor:
     return batch
 
 
+@cache
+def _extension() -> ModuleType | None:
+    return native.load(
+        "riemann_radius_graph",
+        Path(__file__).with_name("csrc") / "radius_graph.cpp",
+        "the radius graph search",
+        "radius graphs use scipy's cKDTree",
+        ("-ffp-contract=off",),  # the squared distances of cKDTree, to the last bit
+        headers=("grid.h",),
+    )
+
+
+def _per_cloud(search, pos: torch.Tensor, batch: torch.Tensor | None):
+    """``(src, dst)`` over each cloud of ``batch`` of ``search(xyz)``, which takes one
+    cloud's float64 coordinates and gives its edges in that cloud's own indices."""
+    batch = _check(pos, batch)
+    xyz = pos.detach().cpu().double().numpy()
+    b = batch.cpu().numpy()
+    one = not len(b) or b.min() == b.max()
+    clouds = [np.arange(len(b))] if one else [np.flatnonzero(b == c) for c in np.unique(b)]
+    srcs, dsts = [], []
+    for idx in clouds:
+        src, dst = search(xyz[idx])
+        srcs.append(idx[src])
+        dsts.append(idx[dst])
+    src = torch.from_numpy(np.concatenate(srcs)).to(pos.device)
+    dst = torch.from_numpy(np.concatenate(dsts)).to(pos.device)
+    return src, dst
+
+
+def radius_graph_grid(
+    pos: torch.Tensor, radius: float, max_neighbors: int, batch: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(src, dst)`` of the capped radius graph through the C++ grid search, per cloud
+    (:func:`radius_graph_kdtree` where it cannot be built)."""
+    module = _extension()
+    if module is None:
+        return radius_graph_kdtree(pos, radius, max_neighbors, batch)
+
+    def search(xyz):
+        src, dst = module.radius_graph(torch.from_numpy(xyz), radius, max_neighbors)
+        return src.numpy(), dst.numpy()
+
+    return _per_cloud(search, pos, batch)
+
+
 def radius_graph_kdtree(
     pos: torch.Tensor, radius: float, max_neighbors: int, batch: torch.Tensor | None = None
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``(src, dst)`` of the capped radius graph through scipy's cKDTree, per cloud."""
-    batch = _check(pos, batch)
-    xyz = pos.detach().cpu().double().numpy()
-    b = batch.cpu().numpy()
-    srcs, dsts = [], []
-    for cloud in np.unique(b):
-        idx = np.flatnonzero(b == cloud)
-        k = min(max_neighbors + 1, len(idx))
-        dist, nbr = cKDTree(xyz[idx]).query(
-            xyz[idx], k=k, distance_upper_bound=radius, workers=torch.get_num_threads()
+
+    def search(xyz):
+        k = min(max_neighbors + 1, len(xyz))
+        dist, nbr = cKDTree(xyz).query(
+            xyz, k=k, distance_upper_bound=radius, workers=torch.get_num_threads()
         )
-        dist, nbr = dist.reshape(len(idx), k), nbr.reshape(len(idx), k)
-        centre = np.broadcast_to(np.arange(len(idx))[:, None], nbr.shape)
+        dist, nbr = dist.reshape(len(xyz), k), nbr.reshape(len(xyz), k)
+        centre = np.broadcast_to(np.arange(len(xyz))[:, None], nbr.shape)
         keep = np.isfinite(dist) & (nbr != centre) & (dist <= radius)
         # The k-th slot may hold the centre itself or an extra neighbour: cap per centre.
         keep &= np.cumsum(keep, axis=1) <= max_neighbors
-        srcs.append(idx[nbr[keep]])
-        dsts.append(idx[centre[keep]])
-    src = torch.from_numpy(np.concatenate(srcs)).to(pos.device)
-    dst = torch.from_numpy(np.concatenate(dsts)).to(pos.device)
-    return src, dst
+        return nbr[keep], centre[keep]
+
+    return _per_cloud(search, pos, batch)
 
 
 def radius_graph_torch(
@@ -129,14 +176,15 @@ def radius_graph(
 ) -> Graph:
     """The capped radius graph of ``pos`` (N, 3), clouds separated by ``batch`` (N,).
 
-    Uses torch-cluster when installed, the PyTorch search on GPUs, cKDTree on CPUs.
+    Uses torch-cluster when installed, the PyTorch search on GPUs, the C++ grid search
+    on CPUs.
     """
     if torch_cluster is not None:
         src, dst = _radius_graph_cluster(pos, radius, max_neighbors, batch)
     elif pos.is_cuda:
         src, dst = radius_graph_torch(pos, radius, max_neighbors, batch)
     else:
-        src, dst = radius_graph_kdtree(pos, radius, max_neighbors, batch)
+        src, dst = radius_graph_grid(pos, radius, max_neighbors, batch)
     return Graph.from_edges(pos, src, dst)
 
 

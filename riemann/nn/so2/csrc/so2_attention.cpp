@@ -26,6 +26,9 @@
 #include <torch/extension.h>
 
 #include <ATen/Parallel.h>
+#ifdef __AVX2__
+#include <immintrin.h>
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -394,6 +397,48 @@ void node_attention(const Layer<T>& l, int64_t n, Workspace<T>& ws) {
 
 constexpr int64_t padded(int64_t cols) { return (cols + W - 1) / W * W; }
 
+#ifdef __AVX2__
+// dst rows 0..7 (leading dimension ld_dst) = the 8 x 8 tile at src (ld_src) transposed.
+inline void transpose8(const float* src, int64_t ld_src, float* dst, int64_t ld_dst) {
+  __m256 r[8], t[8];
+  for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_ps(src + k * ld_src);
+  for (int k = 0; k < 8; k += 2) {
+    t[k] = _mm256_unpacklo_ps(r[k], r[k + 1]);
+    t[k + 1] = _mm256_unpackhi_ps(r[k], r[k + 1]);
+  }
+  for (int k = 0; k < 8; k += 4) {
+    r[k] = _mm256_shuffle_ps(t[k], t[k + 2], _MM_SHUFFLE(1, 0, 1, 0));
+    r[k + 1] = _mm256_shuffle_ps(t[k], t[k + 2], _MM_SHUFFLE(3, 2, 3, 2));
+    r[k + 2] = _mm256_shuffle_ps(t[k + 1], t[k + 3], _MM_SHUFFLE(1, 0, 1, 0));
+    r[k + 3] = _mm256_shuffle_ps(t[k + 1], t[k + 3], _MM_SHUFFLE(3, 2, 3, 2));
+  }
+  for (int k = 0; k < 4; ++k) {
+    _mm256_storeu_ps(dst + k * ld_dst, _mm256_permute2f128_ps(r[k], r[k + 4], 0x20));
+    _mm256_storeu_ps(dst + (k + 4) * ld_dst, _mm256_permute2f128_ps(r[k], r[k + 4], 0x31));
+  }
+}
+#endif
+
+// scratch (W, stride) = in (cols, W) transposed, the columns from cols to stride zero: in
+// 8 x 8 tiles of vector registers where the CPU has them (float), element by element
+// otherwise.
+template <typename T>
+void transpose_lanes(const T* __restrict__ in, int64_t cols, T* __restrict__ scratch,
+                     int64_t stride) {
+  int64_t done = 0;
+#ifdef __AVX2__
+  if constexpr (std::is_same_v<T, float>) {
+    for (; done + 8 <= cols; done += 8)
+      for (int64_t e = 0; e < W; e += 8)
+        transpose8(in + done * W + e, W, scratch + e * stride + done, stride);
+  }
+#endif
+  for (int64_t e = 0; e < W; ++e) {
+    for (int64_t i = done; i < cols; ++i) scratch[e * stride + i] = in[i * W + e];
+    for (int64_t i = cols; i < stride; ++i) scratch[e * stride + i] = T(0);
+  }
+}
+
 // acc (rows_out x cols, leading dimension ld) += dout (rows_out, W) in^T, in (cols, W):
 // the weight gradient of dense_rows over one block. `scratch` (W, padded(cols)) takes `in`
 // transposed, so that register_rows() output rows accumulate W columns at a time in
@@ -402,10 +447,7 @@ template <typename T>
 void outer_accumulate(const T* __restrict__ dout, int64_t rows_out, const T* __restrict__ in,
                       int64_t cols, double* __restrict__ acc, int64_t ld, T* __restrict__ scratch) {
   const int64_t stride = padded(cols);
-  for (int64_t e = 0; e < W; ++e) {
-    for (int64_t i = 0; i < cols; ++i) scratch[e * stride + i] = in[i * W + e];
-    for (int64_t i = cols; i < stride; ++i) scratch[e * stride + i] = T(0);
-  }
+  transpose_lanes(in, cols, scratch, stride);
   constexpr int64_t RB = register_rows<T>();
   int64_t o = 0;
   for (; o < rows_out; o += RB) {
@@ -830,8 +872,9 @@ std::vector<torch::Tensor> forward(const LayerInputs& in) {
 // tensors, W0 and each block, from those of the message and gate sums and the forward's
 // four outputs.
 std::vector<torch::Tensor> backward(const LayerInputs& in, torch::Tensor d_total,
-                                    torch::Tensor d_gates, torch::Tensor total, torch::Tensor softmax,
-                                    torch::Tensor pooled, bool emb_gradient) {
+                                    torch::Tensor d_gates, torch::Tensor total,
+                                    torch::Tensor softmax, torch::Tensor pooled,
+                                    bool emb_gradient) {
   const auto dtype = in.x.scalar_type();
   for (auto [t, name] : {std::pair{&d_total, "d_total"}, {&d_gates, "d_gates"},
                          {&total, "total"}, {&softmax, "softmax"}, {&pooled, "pooled"}})
@@ -839,7 +882,8 @@ std::vector<torch::Tensor> backward(const LayerInputs& in, torch::Tensor d_total
   const int64_t N = in.nodes(), KC = in.coefficients() * in.channels;
   TORCH_CHECK(d_total.sizes() == total.sizes() && total.size(0) == N && total.size(1) == KC &&
                   d_gates.size(0) == N && d_gates.size(1) == in.gates &&
-                  softmax.size(0) == N && softmax.size(1) == in.heads && softmax.size(2) == 2 && pooled.size(0) == N &&
+                  softmax.size(0) == N && softmax.size(1) == in.heads &&
+                  softmax.size(2) == 2 && pooled.size(0) == N &&
                   pooled.size(1) == in.heads * in.order0_inputs(),
               "so2_attention: the gradients and saved outputs do not match the layer");
   // Transposed weights, so that the backward products run as the forward's do.
