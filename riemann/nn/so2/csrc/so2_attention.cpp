@@ -693,10 +693,14 @@ void node_backward(const Layer<T>& l, const Backward<T>& g, int64_t n, BackwardW
       sparse_rows(l.j, K, K, d_in, b, width);
       about_y(l.partner, K, C, cos_a, sin_a, T(1), b, d_in);
     }
-    for (int64_t e = 0; e < W; ++e) {  // scatter to the sources
+    const int64_t stride = padded(in_entries);  // scatter to the sources, edge by edge
+    transpose_lanes(d_in, in_entries, ws.scratch.data(), stride);
+    for (int64_t e = 0; e < W; ++e) {
       if (envelope[e] <= 0) continue;
       double* __restrict__ dx = d_x + l.src[blk * W + e] * in_entries;
-      for (int64_t i = 0; i < in_entries; ++i) dx[i] += d_in[i * W + e];
+      const T* __restrict__ from = ws.scratch.data() + e * stride;
+#pragma omp simd
+      for (int64_t i = 0; i < in_entries; ++i) dx[i] += from[i];
     }
   }
   for (int64_t i = 0; i < KC; ++i) g.d_q[n * KC + i] = lane_sum(ws.d_q.data() + i * W);
