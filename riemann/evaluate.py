@@ -3,12 +3,12 @@
 In physics (paper Tables 1-2)::
 
     python -m riemann.evaluate --task mug_on_rack --checkpoints pick=P.ckpt place=Q.ckpt \
-        --settings T NI NP DO ALL --episodes 20 --seed 100000 --turns 8 \
-        --out results/eval/mug_on_rack
+        --settings T NI NP DO ALL --episodes 20 --seed 100000 --out results/eval/mug_on_rack
 
 runs each test episode with the policy acting in every stage it has a checkpoint for (the
-expert in the others; ``--turns 8``, as the tables: each stage's first prediction averaged
-over 8 turns of the scene) and writes success with Wilson intervals, per-stage geodesic
+expert in the others; each stage's first prediction made as its checkpoint records, the
+table row's settings for a shipped one; ``--turns``, ``--refine``, ``--no-refine`` and
+``--no-in-hand`` override them) and writes success with Wilson intervals, per-stage geodesic
 errors, failure reasons and predict times (:mod:`riemann.rollout`); a rerun resumes.
 
 Offline, on demonstration files::
@@ -148,21 +148,22 @@ def main(argv: list[str] | None = None) -> dict:
     physics.add_argument(
         "--turns",
         type=int,
-        default=1,
-        help="turns of the scene a stage's first prediction averages",
+        help="turns of the scene a stage's first prediction averages (default: as each "
+        "checkpoint records, riemann.policy.settings)",
     )
     physics.add_argument(
         "--refine",
         nargs="+",
         metavar="STAGE",
         help="the stages whose poses the checkpoint's registration template refines "
-        "(riemann.policy.registration; default: every stage whose checkpoint has one)",
+        "(riemann.policy.registration; default: as each checkpoint records)",
     )
     physics.add_argument("--no-refine", action="store_true", help="refine no stage")
     physics.add_argument(
         "--no-in-hand",
         dest="in_hand",
         action="store_false",
+        default=None,
         help="do not move a refined place by how the object sits in the hand",
     )
     offline = parser.add_argument_group("on demonstration files")

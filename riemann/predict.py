@@ -52,13 +52,19 @@ def _registration_json(found: Refinement) -> dict:
     }
 
 
-def add_refine_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    """``--no-refine``: keep the networks' poses (``args.refine`` False); by default a
-    checkpoint's registration template refines them (:mod:`riemann.policy.registration`)."""
+def add_settings_arguments(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--turns K`` and ``--no-refine``, overriding what the checkpoint records
+    (:mod:`riemann.policy.settings`: ``args.turns`` and ``args.refine`` None otherwise)."""
+    parser.add_argument(
+        "--turns",
+        type=int,
+        help="turns of the scene to average (default: as the checkpoint records)",
+    )
     parser.add_argument(
         "--no-refine",
         dest="refine",
         action="store_false",
+        default=None,
         help="keep the network's pose: no registration onto the training demos",
     )
 
@@ -88,10 +94,9 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--checkpoint", type=Path, required=True)
     ap.add_argument("--cloud", type=Path, required=True)
     ap.add_argument("--out", type=Path, help="also write the JSON here")
-    ap.add_argument("--turns", type=int, default=1, help="turns of the scene to average")
     ap.add_argument("--tcp-pose", type=Path, help="JSON 4x4: the hand's pose, for a place")
     ap.add_argument("--hand-mask", type=Path, help=".npy (N,) bool: the robot's own points")
-    add_refine_argument(ap)
+    add_settings_arguments(ap)
     args = ap.parse_args(argv)
     if args.hand_mask is not None and args.tcp_pose is None:
         ap.error("--hand-mask needs --tcp-pose: the hand's pose places its points")

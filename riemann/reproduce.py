@@ -37,6 +37,8 @@ from riemann import paper
 from riemann.files import atomic_write, write_json, write_text
 from riemann.policy import POLICIES
 from riemann.policy.config import CONF_DIR, resolve_config_path
+from riemann.policy.settings import CHECKPOINT_KEY as SETTINGS_KEY
+from riemann.policy.settings import PredictionSettings
 from riemann.runs import fit_in_subprocess
 from riemann.sim import SETTINGS, STAGES, TASKS, TEST_SEED_START
 from riemann.tables import markdown_table, write_csv
@@ -57,7 +59,9 @@ class TaskPreset:
     settings: tuple[str, ...] = SETTINGS
     episodes: int = 20
     seed: int = TEST_SEED_START
-    turns: int = 1  # of the scene, averaged in each stage's first prediction (NetworkPolicy)
+    # How each stage's first prediction is made (PredictionSettings), written into its
+    # shipped checkpoint; a baseline's is the paper's single reading, unrefined.
+    turns: int = 1  # of the scene, averaged
     refine: tuple[str, ...] | None = None  # stages refined by registration; None: every one
     in_hand: bool = True  # a refined place moved by how the object sits in the hand
 
@@ -80,6 +84,8 @@ class TaskPreset:
         if set(stages) != set(STAGES[task]):
             raise ValueError(f"{path}: {key} must be {list(STAGES[task])}, got {list(stages)}")
         demos, evaluation = data.get("demos", {}), data.get("evaluation", {})
+        if policy != POLICY:
+            evaluation = {**evaluation, "turns": 1, "refine": []}
         return cls(
             task=task,
             recipes={s: _recipe_paths(stages[s]) for s in STAGES[task]},
@@ -93,6 +99,11 @@ class TaskPreset:
             refine=None if "refine" not in evaluation else tuple(evaluation["refine"] or ()),
             in_hand=bool(evaluation.get("in_hand", True)),
         )
+
+    def prediction(self, stage: str) -> PredictionSettings:
+        """How ``stage``'s predictions are made in this preset's table row."""
+        refine = self.refine is None or stage in self.refine
+        return PredictionSettings(self.turns, refine, self.in_hand)
 
     def fit_args(self, stage: str, data: Path) -> list[str]:
         """The ``riemann.fit`` arguments that train ``stage`` on this preset's demos."""
@@ -131,6 +142,16 @@ def ship(checkpoint: Path, target: Path) -> None:
     ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
     with atomic_write(target, binary=True) as f:
         torch.save({k: v for k, v in ckpt.items() if k not in TRAINING_STATE}, f)
+
+
+def record_settings(checkpoint: Path, settings: PredictionSettings) -> None:
+    """Write ``settings`` into a shipped checkpoint (atomically; untouched where it records
+    them already), so that its predictions without options are its table row's."""
+    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    if ckpt.get(SETTINGS_KEY) != settings.state():
+        ckpt[SETTINGS_KEY] = settings.state()
+        with atomic_write(checkpoint, binary=True) as f:
+            torch.save(ckpt, f)
 
 
 def train_stage(
@@ -203,17 +224,17 @@ def reproduce_task(
         s: train_stage(preset, s, data, work, results, s in retrain, fit_args)
         for s in preset.recipes
     }
-    report = evaluate_in_physics(
+    checkpoints = {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes}
+    for stage, path in checkpoints.items():
+        record_settings(path, preset.prediction(stage))
+    report = evaluate_in_physics(  # each stage as its checkpoint now records
         preset.task,
-        {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes},
+        checkpoints,
         preset.settings,
         episodes or preset.episodes,
         preset.seed,
         out=results / "eval" / preset.task,
         figures=results / "figures" / preset.task,
-        turns=preset.turns,
-        refine=preset.refine,
-        in_hand=preset.in_hand,
     )
     report["training"] = training
     return report
@@ -323,7 +344,7 @@ def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str,
                     policy,
                     stage,
                     _recipe_name(train),
-                    rep.get("turns", 1),
+                    _stage_turns(rep, stage),
                     "yes" if stage in rep.get("refined", ()) else "no",
                     f"{sorted(predict)[len(predict) // 2]:.3f}" if predict else "-",
                     f"{paper.PREDICT_SECONDS:.2f}",
@@ -339,6 +360,13 @@ def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str,
         "table2_geodesic": (t2, rows2),
         "table3_cost": (t3, rows3),
     }
+
+
+def _stage_turns(report: dict, stage: str) -> int:
+    """The turns a stage's first predictions averaged: per stage in a report, or one count
+    for every stage in one written before the checkpoints recorded their settings."""
+    turns = report.get("turns", 1)
+    return turns.get(stage, 1) if isinstance(turns, dict) else turns
 
 
 def _paper_cell(numbers: dict, task: str, setting: str, fmt: str) -> str:

@@ -28,7 +28,7 @@ from riemann.files import write_json, write_text
 from riemann.metrics import count_failures, summary, wilson_interval
 from riemann.policy import ScenePolicy, policy_from_checkpoint
 from riemann.policy.registration import VERSION as REGISTRATION_VERSION
-from riemann.policy.turns import scene_turns
+from riemann.policy.settings import PredictionSettings
 from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
 from riemann.sim.runner import (
     Action,
@@ -98,39 +98,54 @@ def load_stage_networks(task: str, checkpoints: dict[str, str | Path]) -> dict[s
     return out
 
 
-def corrects_hold(network: ScenePolicy, refined: bool, in_hand: bool) -> bool:
+def stage_settings(
+    network: ScenePolicy,
+    stage: str,
+    turns: int | None = None,
+    refine: Collection[str] | None = None,
+    in_hand: bool | None = None,
+) -> PredictionSettings:
+    """The settings of a stage's first prediction: its checkpoint's
+    (:attr:`ScenePolicy.settings`), overridden by those given: ``turns``, the stages to
+    ``refine`` (the others are not), ``in_hand``."""
+    return network.settings.override(turns, None if refine is None else stage in refine, in_hand)
+
+
+def corrects_hold(network: ScenePolicy, settings: PredictionSettings) -> bool:
     """Whether a stage's first prediction is moved by how the object sits in the hand
     (:func:`~riemann.policy.registration.in_hand`), as :meth:`ScenePolicy.predict` does
     given the hand: a refined stage, with ``in_hand``, whose network learnt how its
     demonstrations held the object (its held template)."""
-    return refined and in_hand and network.held_template is not None
+    return settings.refine and settings.in_hand and network.held_template is not None
 
 
 class NetworkPolicy:
     """Trained networks in the stages they were given for, ``fallback`` in the others.
 
     A network that predicts a direction acts in closed loop: its direction is re-predicted
-    from every fresh observation. A stage's first prediction averages ``turns`` turns of
-    the scene (:meth:`ScenePolicy.predict`); the closed loop's re-predictions take the
-    scene as observed, so that the loop keeps the camera's pace. In the stages of
-    ``refine`` (None: every stage), a first prediction's pose is refined by the network's
-    registration template when its checkpoint has one
-    (:mod:`riemann.policy.registration`), and with ``in_hand`` in a stage that starts with
-    the object in the hand, moved by how it sits there against the demonstrations' hold
-    (:func:`corrects_hold`); the re-predictions read only the direction. ``predict_s``
-    collects the time of every prediction, per stage.
+    from every fresh observation. A stage's first prediction is made as its checkpoint
+    records (:func:`stage_settings`; ``turns``, ``refine`` and ``in_hand`` given override
+    it): averaged over turns of the scene (:meth:`ScenePolicy.predict`), refined by the
+    network's registration template (:mod:`riemann.policy.registration`), and in a stage
+    that starts with the object in the hand, moved by how it sits there against the
+    demonstrations' hold (:func:`corrects_hold`). The closed loop's re-predictions take the
+    scene as observed, so that the loop keeps the camera's pace, and read only the
+    direction. ``predict_s`` collects the time of every prediction, per stage.
     """
 
     def __init__(
         self,
         networks: dict[str, ScenePolicy],
         fallback: Policy | None = None,
-        turns: int = 1,
+        turns: int | None = None,
         refine: Collection[str] | None = None,
-        in_hand: bool = True,
+        in_hand: bool | None = None,
     ):
         self.networks, self.fallback = networks, fallback
-        self.turns, self.refine, self.in_hand = turns, refine, in_hand
+        self.settings = {
+            stage: stage_settings(net, stage, turns, refine, in_hand)
+            for stage, net in networks.items()
+        }
         self.predict_s: dict[str, list[float]] = {stage: [] for stage in networks}
 
     def _predict(self, stage: str, xyz: np.ndarray, rgb: np.ndarray) -> dict:
@@ -145,12 +160,13 @@ class NetworkPolicy:
                 raise ValueError(f"no network for stage {stage!r} and no fallback policy")
             return self.fallback.act(stage, observation)
         t0 = time.perf_counter()
-        network = self.networks[stage]
-        refine = self.refine is None or stage in self.refine
+        network, settings = self.networks[stage], self.settings[stage]
         hand = {}
-        if corrects_hold(network, refine, self.in_hand):
+        if corrects_hold(network, settings):
             hand = {"tcp_pose": observation.tcp_pose, "hand_mask": observation.hand_mask}
-        out = network.predict(observation.xyz, observation.rgb, self.turns, refine, **hand)
+        out = network.predict(
+            observation.xyz, observation.rgb, settings.turns, settings.refine, **hand
+        )
         self.predict_s[stage].append(time.perf_counter() - t0)
         if out["direction"] is None:
             return Action(out["pose"])
@@ -186,7 +202,7 @@ def _fingerprint(
     networks: dict[str, StageNetwork],
     n_points: int,
     env_options: dict,
-    turns: int,
+    turns: dict[str, int],
     refined: list[str],
 ) -> str:
     # The task's version too: a changed benchmark (its success rule, its expert) reruns.
@@ -194,8 +210,10 @@ def _fingerprint(
     parts += [f"{s}={n.fingerprint}" for s, n in sorted(networks.items())]
     if env_options:  # absent for the plain evaluation, so its old logs still resume
         parts.append(json.dumps(env_options, sort_keys=True))
-    if turns != 1:  # likewise
-        parts.append(f"turns={turns}")
+    if len(set(turns.values())) > 1:
+        parts.append("turns=" + ",".join(f"{s}:{k}" for s, k in sorted(turns.items())))
+    elif set(turns.values()) - {1}:  # likewise
+        parts.append(f"turns={next(iter(turns.values()))}")
     if refined:  # likewise (old checkpoints have no registration template)
         parts.append(f"refine@{REGISTRATION_VERSION}={','.join(refined)}")
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
@@ -236,9 +254,9 @@ def evaluate_in_physics(
     n_points: int = 8192,
     figures: str | Path | None = None,
     env_options: dict | None = None,
-    turns: int = 1,
+    turns: int | None = None,
     refine: Collection[str] | None = None,
-    in_hand: bool = True,
+    in_hand: bool | None = None,
 ) -> dict:
     """Run ``episodes`` test episodes (seeds ``seed ..``) of every setting with the networks
     acting in their stages and the expert in the others; returns the report.
@@ -247,10 +265,8 @@ def evaluate_in_physics(
     the report to ``out/evaluation.{json,csv,md}``. With ``figures``, the first episode of
     each setting is drawn (``figures/<task>_<setting>.png``). ``env_options`` go to
     :func:`riemann.sim.make` (e.g. ``{"instance": "flat"}``, a paper Table 6 mug).
-    Each stage's first prediction averages ``turns`` turns of the scene and, in the stages
-    of ``refine`` (None: every stage), is refined by its checkpoint's registration
-    template (:class:`NetworkPolicy`), and with ``in_hand`` a refined stage that starts
-    with the object in the hand is moved by how it sits there (:func:`corrects_hold`).
+    Each stage's first prediction is made as its checkpoint records, ``turns``, the stages
+    to ``refine`` and ``in_hand`` given overriding it (:func:`stage_settings`).
     """
     settings = list(settings)
     for s in settings:
@@ -261,18 +277,17 @@ def evaluate_in_physics(
     networks = load_stage_networks(task, checkpoints)
     seeds = range(seed, seed + episodes)
     check_test_seeds(seeds, networks)
-    scene_turns(turns)  # a bad count fails here, before any episode runs
     env_options = dict(env_options or {})
     unknown = set(refine or ()) - set(STAGES[task])
     if unknown:
         raise ValueError(f"refine: {task} has no stage {sorted(unknown)[0]!r}")
-    refined = sorted(
-        s
-        for s, n in networks.items()
-        if (refine is None or s in refine) and n.policy.template is not None
-    )
-    refined += [f"{s}:held" for s in refined if corrects_hold(networks[s].policy, True, in_hand)]
-    fingerprint = _fingerprint(task, networks, n_points, env_options, turns, refined)
+    policies = {stage: net.policy for stage, net in networks.items()}
+    # each stage's settings (a bad turn count fails here, before any episode runs)
+    made = {s: stage_settings(n, s, turns, refine, in_hand) for s, n in policies.items()}
+    refined = sorted(s for s in policies if made[s].refine and policies[s].template is not None)
+    refined += [f"{s}:held" for s in refined if corrects_hold(policies[s], made[s])]
+    stage_turns = {s: v.turns for s, v in made.items()}
+    fingerprint = _fingerprint(task, networks, n_points, env_options, stage_turns, refined)
     log = None if out is None else Path(out) / "episodes.jsonl"
     done = {}
     if log is not None:
@@ -280,7 +295,6 @@ def evaluate_in_physics(
         _prune_log(log, done, n_lines)
     todo = [(s, k) for s in settings for k in seeds if (s, k) not in done]
     records = dict(done)
-    policies = {stage: net.policy for stage, net in networks.items()}
     for setting, k in tqdm(todo, desc=f"evaluate {task}", unit="episode"):
         t0 = time.perf_counter()
         env = make(task, setting, k, n_points=n_points, **env_options)
@@ -314,7 +328,7 @@ def evaluate_in_physics(
         first_seed=seed,
         n_points=n_points,
         env_options=env_options,
-        turns=turns,
+        turns=stage_turns,
         refined=refined,
         wall_s=sum(records[(s, k)]["wall_s"] for s in settings for k in seeds),
     )

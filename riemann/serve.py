@@ -45,20 +45,23 @@ class Cloud(BaseModel):
 
 
 def create_app(
-    checkpoints: dict[str, str | Path], queue_limit: int = 8, turns: int = 1, refine: bool = True
+    checkpoints: dict[str, str | Path],
+    queue_limit: int = 8,
+    turns: int | None = None,
+    refine: bool | None = None,
 ) -> FastAPI:
-    """The FastAPI application serving one policy per stage, each prediction averaged
-    over ``turns`` turns of the scene and refined by the checkpoint's registration
-    template when ``refine`` (:meth:`ScenePolicy.predict`)."""
+    """The FastAPI application serving one policy per stage, each prediction made as its
+    checkpoint records (:mod:`riemann.policy.settings`), ``turns`` and ``refine`` given
+    overriding it (:meth:`ScenePolicy.predict`)."""
     from riemann.data.clouds import checked_cloud
     from riemann.policy import load_policy
-    from riemann.policy.turns import scene_turns
     from riemann.predict import prediction_json
 
     if not checkpoints:
         raise ValueError("serve: give at least one STAGE=CKPT")
-    scene_turns(turns)  # a bad count fails at start, not on the first request
     policies = {stage: load_policy(path) for stage, path in checkpoints.items()}
+    for policy in policies.values():  # a bad count fails at start, not on the first request
+        policy.settings.override(turns, refine)
     locks = {stage: threading.Lock() for stage in policies}
     slots = {stage: threading.BoundedSemaphore(queue_limit + 1) for stage in policies}
 
@@ -111,7 +114,7 @@ def main(argv: list[str] | None = None) -> None:
     import uvicorn
 
     from riemann.evaluate import parse_checkpoints
-    from riemann.predict import add_refine_argument
+    from riemann.predict import add_settings_arguments
 
     ap = argparse.ArgumentParser(
         prog="python -m riemann.serve", description=__doc__.split("\n\n")[0]
@@ -120,8 +123,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=8000)
     ap.add_argument("--queue-limit", type=int, default=8, help="requests waiting per model")
-    ap.add_argument("--turns", type=int, default=1, help="turns of the scene to average")
-    add_refine_argument(ap)
+    add_settings_arguments(ap)
     args = ap.parse_args(argv)
     app = create_app(parse_checkpoints(args.checkpoints), args.queue_limit, args.turns, args.refine)
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")

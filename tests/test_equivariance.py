@@ -103,3 +103,30 @@ def test_predict_over_turns_of_an_exactly_equivariant_policy_changes_nothing(gen
     turned = policy.predict(xyz, rgb, turns=4)
     for key in ("pose", "direction", "saliency_point"):
         np.testing.assert_allclose(turned[key], one[key], atol=1e-8, err_msg=key)
+
+
+@pytest.mark.parametrize(
+    "sampling", [{"spacing": 0.03}, {"max_points": 150}, {"spacing": 0.02, "max_points": 200}]
+)
+def test_predict_commutes_with_rigid_motions(sampling, generator):
+    """The whole ``predict`` (crop, farthest-point sampling from the central point, the
+    networks) on a scene and on rigid motions of it, as a robot would see them: no voxel
+    grid on world axes, points in general position and in the ball the crop keeps under
+    any motion, shuffled, since a camera gives no order. Poses related by the motion."""
+    overrides = {
+        "direction": True,
+        "anchor": True,
+        "saliency_peak": 0.05,
+        "preprocess": {"voxel_size": None, "max_points": None, **sampling},
+    }
+    with float64_default():
+        policy = RiEMannPolicy.from_yaml("conf/model/cpu.yaml", overrides).double().eval()
+    xyz, rgb = (a.numpy() for a in scene(400, generator))
+    xyz += [0.3, -0.2, 0.1]
+    base = policy.predict(xyz, rgb, refine=False)
+    order = np.random.default_rng(0)
+    for g in random_pose(MOTIONS, translation_scale=0.1, generator=generator).numpy():
+        shuffle = order.permutation(len(xyz))
+        moved = policy.predict(xyz[shuffle] @ g[:3, :3].T + g[:3, 3], rgb[shuffle], refine=False)
+        np.testing.assert_allclose(moved["pose"], g @ base["pose"], atol=1e-6)
+        np.testing.assert_allclose(moved["direction"], g[:3, :3] @ base["direction"], atol=1e-6)

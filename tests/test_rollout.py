@@ -11,6 +11,7 @@ import torch
 
 from riemann import evaluate
 from riemann.module import RiEMannModule, _plain
+from riemann.policy.settings import PredictionSettings
 from riemann.rollout import (
     CheckpointError,
     NetworkPolicy,
@@ -101,23 +102,27 @@ def test_a_new_version_of_the_task_other_turns_or_refined_stages_do_not_resume_o
     from riemann.sim.tasks import TASK_CLASSES
 
     networks = load_stage_networks("mug_on_rack", {"pick": pick_checkpoint})
-    before = _fingerprint("mug_on_rack", networks, 8192, {}, 1, [])
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, 8, []) != before
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1, ["pick"]) != before
+    one, eight = {"pick": 1}, {"pick": 8}
+    before = _fingerprint("mug_on_rack", networks, 8192, {}, one, [])
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, eight, []) != before
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, one, ["pick"]) != before
+    mixed = _fingerprint("mug_on_rack", networks, 8192, {}, {"pick": 8, "place": 1}, [])
+    assert mixed not in (before, _fingerprint("mug_on_rack", networks, 8192, {}, eight, []))
     mug = TASK_CLASSES["mug_on_rack"]
     monkeypatch.setattr(mug, "version", mug.version + 1)
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, 1, []) != before
+    assert _fingerprint("mug_on_rack", networks, 8192, {}, one, []) != before
 
 
 class CountingTurns:
     """A stand-in network that records the turns and the refinement of each prediction."""
 
     held_template = None  # its stages start with an empty hand
+    settings = PredictionSettings()
 
     def __init__(self, direction):
         self.direction, self.turns, self.refined = direction, [], []
 
-    def predict(self, xyz, rgb, turns=1, refine=True):
+    def predict(self, xyz, rgb, turns=None, refine=None):
         self.turns.append(turns)
         self.refined.append(refine)
         return {"pose": np.eye(4), "direction": self.direction, "saliency_point": np.zeros(3)}

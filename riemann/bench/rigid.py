@@ -69,12 +69,12 @@ def rigid_errors(
     for i, demo in enumerate(tqdm(demos, desc="rigid motions", leave=False)):
         keep = np.linalg.norm(demo.xyz - centre, axis=1) <= radius
         xyz, rgb = demo.xyz[keep], demo.rgb[keep]
-        pose = policy.predict(xyz, rgb, refine=refine)["pose"]
+        pose = policy.predict(xyz, rgb, turns=1, refine=refine)["pose"]
         recorded.append(geodesic_distance(demo.pose, pose))
         row, row_gap = [], []
         for R in rotations[i * motions : (i + 1) * motions]:
             g = _motion(R, centre)
-            moved = policy.predict(turn(xyz, R, centre), rgb, refine=refine)["pose"]
+            moved = policy.predict(turn(xyz, R, centre), rgb, 1, refine)["pose"]
             row.append(geodesic_distance(g @ demo.pose, moved))
             row_gap.append(geodesic_distance(g @ pose, moved))
         turned.append(row)

@@ -99,20 +99,29 @@ def farthest_point_indices(xyz: np.ndarray, k: int, start: int = 0) -> np.ndarra
     return chosen
 
 
+def central_index(xyz: np.ndarray) -> int:
+    """The index of the point nearest the cloud's centroid: a first point for
+    farthest-point sampling that moves with the cloud under any rigid motion and does not
+    depend on the order of the points (the first point does)."""
+    return int(np.argmin(np.sum((xyz - xyz.mean(0)) ** 2, axis=1)))
+
+
 def sample_indices(
     xyz: np.ndarray, config: PreprocessConfig, rng: np.random.Generator | None = None
 ) -> np.ndarray:
     """Sorted indices of the points that the spacing and the point budget of ``config``
-    keep, in that order. Both sample the farthest points, from point 0 when ``rng`` is None
-    (inference) and from a random point otherwise (the DataModule: a new sample of the
-    same surfaces at every training step)."""
+    keep, in that order. Both sample the farthest points, from :func:`central_index` when
+    ``rng`` is None (inference: the sample commutes with rigid motions, the voxel grid on
+    world axes does not) and from a random point otherwise (the DataModule: a new sample
+    of the same surfaces at every training step)."""
     keep = np.arange(len(xyz))
     if config.spacing is not None and len(xyz):
-        start = 0 if rng is None else int(rng.integers(len(xyz)))
+        start = central_index(xyz) if rng is None else int(rng.integers(len(xyz)))
         keep = spaced_indices(xyz, config.spacing, start)
-    if config.max_points is not None:
-        start = 0 if rng is None else int(rng.integers(len(keep)))
-        keep = keep[fast_farthest_point_indices(xyz[keep], config.max_points, start)]  # open3d
+    if config.max_points is not None and len(keep):
+        part = xyz[keep]
+        start = central_index(part) if rng is None else int(rng.integers(len(keep)))
+        keep = keep[fast_farthest_point_indices(part, config.max_points, start)]
     return keep
 
 

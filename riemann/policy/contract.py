@@ -5,9 +5,11 @@ A policy is a :class:`torch.nn.Module` with a ``config`` (whose ``preprocess`` s
 says how a raw scene is cropped, voxelised and sampled), a ``forward`` on clouds that
 returns translation, rotation, pose, direction and its heat map's point, and:
 
-- ``predict(xyz, rgb, turns, refine, tcp_pose, hand_mask)`` on one raw numpy scene
-  (here, shared), refined by the checkpoint's registration template when it has one, and
-  given the hand, corrected for how it holds the object (:mod:`riemann.policy.registration`);
+- ``predict(xyz, rgb, turns, refine, tcp_pose, hand_mask, in_hand)`` on one raw numpy
+  scene (here, shared), refined by the checkpoint's registration template when it has one,
+  and given the hand, corrected for how it holds the object
+  (:mod:`riemann.policy.registration`); options left out take the checkpoint's
+  :class:`~riemann.policy.settings.PredictionSettings`, those its table row was made with;
 - ``training_loss``, ``calibrate`` and ``parameter_groups`` for
   :class:`riemann.module.RiEMannModule` (declared here, given by each policy);
 - ``from_checkpoint(ckpt, source)`` and class attributes ``name`` (the ``policy`` key of
@@ -35,8 +37,10 @@ from riemann.policy.registration import (
     HELD_KEY,
     RegistrationTemplate,
     held_template,
-    in_hand,
 )
+from riemann.policy.registration import in_hand as correct_for_hold
+from riemann.policy.settings import CHECKPOINT_KEY as SETTINGS_KEY
+from riemann.policy.settings import PredictionSettings
 from riemann.policy.turns import average_turns, scene_turns, turn
 
 
@@ -48,6 +52,7 @@ class ScenePolicy(nn.Module):
     teacher_forcing: bool = False
     template: RegistrationTemplate | None = None  # set by training or the checkpoint
     held_template: RegistrationTemplate | None = None  # a stage that starts holding its object
+    settings: PredictionSettings = PredictionSettings()  # how predict runs by default
     REGISTRATION_RADIUS = 0.16  # metres around the target, for a policy without r1
 
     @classmethod
@@ -66,6 +71,8 @@ class ScenePolicy(nn.Module):
         for attribute, key in (("template", CHECKPOINT_KEY), ("held_template", HELD_KEY)):
             if key in ckpt:
                 setattr(policy, attribute, RegistrationTemplate.from_state(ckpt[key], source, key))
+        if SETTINGS_KEY in ckpt:
+            policy.settings = PredictionSettings.from_state(ckpt[SETTINGS_KEY], source)
         return policy.eval()
 
     def registration_region(self) -> tuple[np.ndarray, float]:
@@ -124,13 +131,15 @@ class ScenePolicy(nn.Module):
         self,
         xyz: np.ndarray,
         rgb: np.ndarray,
-        turns: int = 1,
-        refine: bool = True,
+        turns: int | None = None,
+        refine: bool | None = None,
         tcp_pose: np.ndarray | None = None,
         hand_mask: np.ndarray | None = None,
+        in_hand: bool | None = None,
     ) -> dict[str, Any]:
         """Pose (4x4), direction ((3,) or None) and the heat map's point ((3,): phi's
-        saliency point for RiEMann) for one raw scene given as numpy arrays.
+        saliency point for RiEMann) for one raw scene given as numpy arrays. ``turns``,
+        ``refine`` and ``in_hand`` left out (None) are the policy's :attr:`settings`.
 
         With ``turns`` > 1 the scene is also turned about its centre ``turns - 1`` times
         (fixed turns), each turn predicted in one batch and turned back, and the largest
@@ -141,13 +150,15 @@ class ScenePolicy(nn.Module):
         (:meth:`~riemann.policy.registration.RegistrationTemplate.refine_turns`); the
         direction and the heat map's point are kept.
 
-        With ``refine``, a held template and the hand's pose ``tcp_pose`` (a robot knows
-        it), the pose is moved by how the object sits in the hand against the
+        With ``refine`` and ``in_hand``, a held template and the hand's pose ``tcp_pose``
+        (a robot knows it), the pose is moved by how the object sits in the hand against the
         demonstrations' hold (:func:`~riemann.policy.registration.in_hand`, registered on
         the scene without ``hand_mask``, (N,) bool, the robot's own points); ``"in_hand"``
         then holds that registration (a :class:`Refinement`), else None.
         """
         check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
+        settings = self.settings.override(turns, refine, in_hand)
+        turns, refine = settings.turns, settings.refine
         hand = _hand_points(xyz, tcp_pose, hand_mask)
         scene = xyz = np.asarray(xyz, dtype=np.float64)
         rgb = np.asarray(rgb, dtype=np.float64)
@@ -180,8 +191,8 @@ class ScenePolicy(nn.Module):
             refined = self.template.refine_turns(scene, turn_poses, prediction["pose"], keep_depth)
             prediction["pose"] = refined.pose
         prediction["in_hand"] = None
-        if refine and self.held_template is not None and tcp_pose is not None:
-            held = in_hand(prediction["pose"], self.held_template, scene[hand], tcp_pose)
+        if refine and settings.in_hand and self.held_template is not None and tcp_pose is not None:
+            held = correct_for_hold(prediction["pose"], self.held_template, scene[hand], tcp_pose)
             prediction["pose"], prediction["in_hand"] = held.pose, held
         return prediction
 

@@ -1,0 +1,70 @@
+"""A checkpoint's prediction settings: recorded, read back, the default of every front."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from riemann.policy import load_policy
+from riemann.policy.settings import CHECKPOINT_KEY, PredictionSettings
+from riemann.reproduce import TaskPreset, record_settings
+from riemann.rollout import NetworkPolicy
+
+from .test_rollout import CountingTurns, write_checkpoint
+
+
+def test_settings_round_trip_and_bad_entries_name_the_file_and_the_field():
+    settings = PredictionSettings(turns=8, refine=False, in_hand=True)
+    assert PredictionSettings.from_state(settings.state(), "x.ckpt") == settings
+    assert settings.override(turns=2) == PredictionSettings(2, False, True)
+    assert settings.override() == settings
+    with pytest.raises(ValueError, match="x.ckpt: prediction has unknown fields .'turn'."):
+        PredictionSettings.from_state({"turn": 8}, "x.ckpt")
+    with pytest.raises(ValueError, match="x.ckpt: prediction: turns must be at least 1"):
+        PredictionSettings.from_state({"turns": 0}, "x.ckpt")
+    with pytest.raises(ValueError, match="x.ckpt: prediction: refine must be true or false"):
+        PredictionSettings.from_state({"refine": "yes"}, "x.ckpt")
+    with pytest.raises(ValueError, match="x.ckpt: prediction must be a mapping"):
+        PredictionSettings.from_state([8], "x.ckpt")
+
+
+def test_a_shipped_checkpoint_predicts_as_its_preset_says_unless_told_otherwise(
+    tmp_path, monkeypatch
+):
+    path = write_checkpoint(tmp_path / "pick.ckpt")
+    assert load_policy(path).settings == PredictionSettings()  # none recorded: one reading
+    preset = TaskPreset.load("mug_on_rack")
+    record_settings(path, preset.prediction("pick"))
+    before = path.stat().st_mtime_ns
+    record_settings(path, preset.prediction("pick"))  # the same: the file is left alone
+    assert path.stat().st_mtime_ns == before
+    assert torch.load(path, weights_only=True)[CHECKPOINT_KEY]["turns"] == preset.turns
+    policy = load_policy(path)
+    assert policy.settings == PredictionSettings(preset.turns, True, True)
+
+    import riemann.policy.contract as contract
+
+    seen = []
+    monkeypatch.setattr(contract, "scene_turns", lambda k: seen.append(k) or np.eye(3)[None])
+    xyz = np.random.default_rng(0).uniform(-0.1, 0.1, (200, 3))
+    policy.predict(xyz, np.full_like(xyz, 0.5))
+    policy.predict(xyz, np.full_like(xyz, 0.5), turns=1)
+    assert seen == [preset.turns, 1]
+
+
+def test_a_baseline_preset_makes_one_unrefined_reading():
+    settings = TaskPreset.load("mug_on_rack", "pointnet2").prediction("pick")
+    assert (settings.turns, settings.refine) == (1, False)
+
+
+def test_the_evaluation_takes_each_stage_s_settings_and_its_options_override_them():
+    placer, turner = CountingTurns(None), CountingTurns(np.array([0.0, 0.0, 1.0]))
+    placer.settings = PredictionSettings(turns=4, refine=False)
+    observation = SimpleNamespace(xyz=np.zeros((5, 3)), rgb=np.zeros((5, 3)))
+    NetworkPolicy({"place": placer, "turn": turner}).act("place", observation)
+    assert (placer.turns, placer.refined) == ([4], [False])
+    NetworkPolicy({"place": placer}, turns=2, refine=["place"]).act("place", observation)
+    assert (placer.turns, placer.refined) == ([4, 2], [False, True])
