@@ -146,6 +146,12 @@ def main(argv: list[str] | None = None) -> dict:
     physics.add_argument("--seed", type=int, default=TEST_SEED_START, help="first test seed")
     physics.add_argument("--figures", help="folder for one figure per setting")
     physics.add_argument(
+        "--user-mesh",
+        type=Path,
+        help="a mesh file as the target object (metres, the task's canonical object frame: "
+        "riemann.assets); the expert finds its targets on the mesh's own geometry",
+    )
+    physics.add_argument(
         "--turns",
         type=int,
         help="turns of the scene a stage's first prediction averages (default: as each "
@@ -189,6 +195,7 @@ def main(argv: list[str] | None = None) -> dict:
                 args.seed,
                 args.out,
                 figures=args.figures,
+                env_options=None if args.user_mesh is None else {"user_mesh": str(args.user_mesh)},
                 turns=args.turns,
                 refine=() if args.no_refine else args.refine,
                 in_hand=args.in_hand,

@@ -95,6 +95,24 @@ def test_cli_answers_bad_input_with_a_message_and_status_2(tmp_path, capsys):
         evaluate.parse_checkpoints(["pick.ckpt"])
 
 
+def test_a_user_mesh_the_expert_cannot_read_is_refused_with_the_file_and_what_is_missing(
+    tmp_path, capsys, pick_checkpoint
+):
+    import trimesh
+
+    box = tmp_path / "box.obj"  # mug-sized, but solid: no handle hole
+    trimesh.creation.box(extents=(0.1, 0.1, 0.12)).export(box)
+    args = ["--task", "mug_on_rack", "--checkpoints", f"pick={pick_checkpoint}", "--episodes", "1"]
+    for mesh, why in (
+        (box, "box.obj: mug: no handle hole found"),
+        (tmp_path / "no.obj", "no.obj: no such mesh file"),
+    ):
+        with pytest.raises(SystemExit) as stop:
+            evaluate.main([*args, "--user-mesh", str(mesh), "--out", str(tmp_path / "eval")])
+        assert stop.value.code == 2 and why in capsys.readouterr().err
+    assert not (tmp_path / "eval").exists()
+
+
 def test_a_new_version_of_the_task_other_turns_or_refined_stages_do_not_resume_old_episodes(
     monkeypatch, pick_checkpoint
 ):

@@ -13,7 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from riemann.assets import RackParams, load_user_parts, mug_parts, peg_frame, rack_parts
+from riemann.assets import (
+    MeshFileError,
+    RackParams,
+    load_user_parts,
+    mug_parts,
+    peg_frame,
+    rack_parts,
+)
 from riemann.assets.mug import mug_keypoints
 from riemann.sim.table import REGIONS
 from riemann.sim.tasks.base import PickAndPlace, frame, lowest_point, result
@@ -36,7 +43,10 @@ class MugOnRack(PickAndPlace):
             rack_parts(self.rack_params), "rack", 0.17, 0.7
         )
         self.rack_pose = self.receiver_pose
-        self.rim, self.hole = mug_keypoints(self.target_parts)
+        try:
+            self.rim, self.hole = mug_keypoints(self.target_parts)
+        except ValueError as e:  # a user's mesh that is not a mug in the canonical frame
+            raise MeshFileError(f"{user_mesh}: {e} (the mug frame: riemann.assets.mug)") from e
         self.mug = self.place_target("mug", density=400.0)
 
     @property
