@@ -166,6 +166,12 @@ def main(argv: list[str] | None = None) -> dict:
     )
     physics.add_argument("--no-refine", action="store_true", help="refine no stage")
     physics.add_argument(
+        "--modes",
+        type=int,
+        help="read each stage's first prediction from this many modes of phi, for "
+        "registration to choose between (default: as each checkpoint records)",
+    )
+    physics.add_argument(
         "--no-in-hand",
         dest="in_hand",
         action="store_false",
@@ -199,6 +205,7 @@ def main(argv: list[str] | None = None) -> dict:
                 turns=args.turns,
                 refine=() if args.no_refine else args.refine,
                 in_hand=args.in_hand,
+                modes=args.modes,
             )
         except ValueError as e:  # bad checkpoint, stage or seeds: nothing was written
             print(f"error: {e}", file=sys.stderr)

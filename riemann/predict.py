@@ -53,12 +53,18 @@ def _registration_json(found: Refinement) -> dict:
 
 
 def add_settings_arguments(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    """``--turns K`` and ``--no-refine``, overriding what the checkpoint records
-    (:mod:`riemann.policy.settings`: ``args.turns`` and ``args.refine`` None otherwise)."""
+    """``--turns K``, ``--modes K`` and ``--no-refine``, overriding what the checkpoint
+    records (:mod:`riemann.policy.settings`; None otherwise)."""
     parser.add_argument(
         "--turns",
         type=int,
         help="turns of the scene to average (default: as the checkpoint records)",
+    )
+    parser.add_argument(
+        "--modes",
+        type=int,
+        help="read the scene from this many modes of phi, for registration to choose "
+        "between (default: as the checkpoint records)",
     )
     parser.add_argument(
         "--no-refine",
@@ -107,7 +113,9 @@ def main(argv: list[str] | None = None) -> dict:
     mask = None if args.hand_mask is None else _checked_mask(args.hand_mask, args.cloud, len(xyz))
     policy = load_policy(args.checkpoint)
     t0 = time.perf_counter()
-    prediction = policy.predict(xyz, rgb, args.turns, args.refine, tcp_pose=tcp, hand_mask=mask)
+    prediction = policy.predict(
+        xyz, rgb, args.turns, args.refine, tcp_pose=tcp, hand_mask=mask, modes=args.modes
+    )
     result = prediction_json(prediction, time.perf_counter() - t0)
     print(json.dumps(result, indent=2))
     if args.out is not None:

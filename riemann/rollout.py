@@ -104,11 +104,13 @@ def stage_settings(
     turns: int | None = None,
     refine: Collection[str] | None = None,
     in_hand: bool | None = None,
+    modes: int | None = None,
 ) -> PredictionSettings:
     """The settings of a stage's first prediction: its checkpoint's
     (:attr:`ScenePolicy.settings`), overridden by those given: ``turns``, the stages to
-    ``refine`` (the others are not), ``in_hand``."""
-    return network.settings.override(turns, None if refine is None else stage in refine, in_hand)
+    ``refine`` (the others are not), ``in_hand``, ``modes``."""
+    refined = None if refine is None else stage in refine
+    return network.settings.override(turns=turns, refine=refined, in_hand=in_hand, modes=modes)
 
 
 def corrects_hold(network: ScenePolicy, settings: PredictionSettings) -> bool:
@@ -130,7 +132,8 @@ class NetworkPolicy:
     that starts with the object in the hand, moved by how it sits there against the
     demonstrations' hold (:func:`corrects_hold`). The closed loop's re-predictions take the
     scene as observed, so that the loop keeps the camera's pace, and read only the
-    direction. ``predict_s`` collects the time of every prediction, per stage.
+    direction. ``predict_s`` collects the time of every prediction, per stage: the
+    policy's alone, the observation's rendering (``Observation.seconds``) excluded.
     """
 
     def __init__(
@@ -140,10 +143,11 @@ class NetworkPolicy:
         turns: int | None = None,
         refine: Collection[str] | None = None,
         in_hand: bool | None = None,
+        modes: int | None = None,
     ):
         self.networks, self.fallback = networks, fallback
         self.settings = {
-            stage: stage_settings(net, stage, turns, refine, in_hand)
+            stage: stage_settings(net, stage, turns, refine, in_hand, modes)
             for stage, net in networks.items()
         }
         self.predict_s: dict[str, list[float]] = {stage: [] for stage in networks}
@@ -159,13 +163,14 @@ class NetworkPolicy:
             if self.fallback is None:
                 raise ValueError(f"no network for stage {stage!r} and no fallback policy")
             return self.fallback.act(stage, observation)
-        t0 = time.perf_counter()
         network, settings = self.networks[stage], self.settings[stage]
+        xyz, rgb = observation.xyz, observation.rgb  # rendered here, outside the clock
         hand = {}
         if corrects_hold(network, settings):
             hand = {"tcp_pose": observation.tcp_pose, "hand_mask": observation.hand_mask}
+        t0 = time.perf_counter()
         out = network.predict(
-            observation.xyz, observation.rgb, settings.turns, settings.refine, **hand
+            xyz, rgb, settings.turns, settings.refine, modes=settings.modes, **hand
         )
         self.predict_s[stage].append(time.perf_counter() - t0)
         if out["direction"] is None:
@@ -204,6 +209,7 @@ def _fingerprint(
     env_options: dict,
     turns: dict[str, int],
     refined: list[str],
+    modes: dict[str, int] | None = None,
 ) -> str:
     # The task's version too: a changed benchmark (its success rule, its expert) reruns.
     parts = [f"{task}@{TASK_CLASSES[task].version}", str(n_points)]
@@ -216,6 +222,8 @@ def _fingerprint(
         parts.append(f"turns={next(iter(turns.values()))}")
     if refined:  # likewise (old checkpoints have no registration template)
         parts.append(f"refine@{REGISTRATION_VERSION}={','.join(refined)}")
+    if modes:  # likewise
+        parts.append("modes=" + ",".join(f"{s}:{k}" for s, k in sorted(modes.items())))
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 
@@ -257,6 +265,7 @@ def evaluate_in_physics(
     turns: int | None = None,
     refine: Collection[str] | None = None,
     in_hand: bool | None = None,
+    modes: int | None = None,
 ) -> dict:
     """Run ``episodes`` test episodes (seeds ``seed ..``) of every setting with the networks
     acting in their stages and the expert in the others; returns the report.
@@ -266,7 +275,7 @@ def evaluate_in_physics(
     each setting is drawn (``figures/<task>_<setting>.png``). ``env_options`` go to
     :func:`riemann.sim.make` (e.g. ``{"instance": "flat"}``, a paper Table 6 mug).
     Each stage's first prediction is made as its checkpoint records, ``turns``, the stages
-    to ``refine`` and ``in_hand`` given overriding it (:func:`stage_settings`).
+    to ``refine``, ``in_hand`` and ``modes`` given overriding it (:func:`stage_settings`).
     """
     settings = list(settings)
     for s in settings:
@@ -283,11 +292,14 @@ def evaluate_in_physics(
         raise ValueError(f"refine: {task} has no stage {sorted(unknown)[0]!r}")
     policies = {stage: net.policy for stage, net in networks.items()}
     # each stage's settings (a bad turn count fails here, before any episode runs)
-    made = {s: stage_settings(n, s, turns, refine, in_hand) for s, n in policies.items()}
+    made = {s: stage_settings(n, s, turns, refine, in_hand, modes) for s, n in policies.items()}
     refined = sorted(s for s in policies if made[s].refine and policies[s].template is not None)
     refined += [f"{s}:held" for s in refined if corrects_hold(policies[s], made[s])]
     stage_turns = {s: v.turns for s, v in made.items()}
-    fingerprint = _fingerprint(task, networks, n_points, env_options, stage_turns, refined)
+    stage_modes = {s: v.modes for s, v in made.items() if v.modes > 1}
+    fingerprint = _fingerprint(
+        task, networks, n_points, env_options, stage_turns, refined, stage_modes
+    )
     log = None if out is None else Path(out) / "episodes.jsonl"
     done = {}
     if log is not None:
@@ -304,6 +316,7 @@ def evaluate_in_physics(
             turns=turns,
             refine=refine,
             in_hand=in_hand,
+            modes=modes,
         )
         figure = None
         if figures is not None and k == seeds[0]:
@@ -329,6 +342,7 @@ def evaluate_in_physics(
         n_points=n_points,
         env_options=env_options,
         turns=stage_turns,
+        modes=stage_modes,
         refined=refined,
         wall_s=sum(records[(s, k)]["wall_s"] for s in settings for k in seeds),
     )

@@ -49,10 +49,11 @@ def create_app(
     queue_limit: int = 8,
     turns: int | None = None,
     refine: bool | None = None,
+    modes: int | None = None,
 ) -> FastAPI:
     """The FastAPI application serving one policy per stage, each prediction made as its
-    checkpoint records (:mod:`riemann.policy.settings`), ``turns`` and ``refine`` given
-    overriding it (:meth:`ScenePolicy.predict`)."""
+    checkpoint records (:mod:`riemann.policy.settings`), ``turns``, ``refine`` and
+    ``modes`` given overriding it (:meth:`ScenePolicy.predict`)."""
     from riemann.data.clouds import checked_cloud
     from riemann.policy import load_policy
     from riemann.predict import prediction_json
@@ -61,7 +62,7 @@ def create_app(
         raise ValueError("serve: give at least one STAGE=CKPT")
     policies = {stage: load_policy(path) for stage, path in checkpoints.items()}
     for policy in policies.values():  # a bad count fails at start, not on the first request
-        policy.settings.override(turns, refine)
+        policy.settings.override(turns=turns, refine=refine, modes=modes)
     locks = {stage: threading.Lock() for stage in policies}
     slots = {stage: threading.BoundedSemaphore(queue_limit + 1) for stage in policies}
 
@@ -89,9 +90,8 @@ def create_app(
             with locks[stage]:
                 t0 = time.perf_counter()
                 try:
-                    out = policies[stage].predict(
-                        xyz, rgb, turns, refine, *_hand(cloud.tcp_pose, cloud.hand_mask)
-                    )
+                    tcp, mask = _hand(cloud.tcp_pose, cloud.hand_mask)
+                    out = policies[stage].predict(xyz, rgb, turns, refine, tcp, mask, modes=modes)
                 except ValueError as e:  # the policy's own checks: range, too few points
                     raise HTTPException(422, str(e)) from e
                 return prediction_json(out, time.perf_counter() - t0)
@@ -125,7 +125,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--queue-limit", type=int, default=8, help="requests waiting per model")
     add_settings_arguments(ap)
     args = ap.parse_args(argv)
-    app = create_app(parse_checkpoints(args.checkpoints), args.queue_limit, args.turns, args.refine)
+    app = create_app(
+        parse_checkpoints(args.checkpoints), args.queue_limit, args.turns, args.refine, args.modes
+    )
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
 
 

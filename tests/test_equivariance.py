@@ -130,3 +130,15 @@ def test_predict_commutes_with_rigid_motions(sampling, generator):
         moved = policy.predict(xyz[shuffle] @ g[:3, :3].T + g[:3, 3], rgb[shuffle], refine=False)
         np.testing.assert_allclose(moved["pose"], g @ base["pose"], atol=1e-6)
         np.testing.assert_allclose(moved["direction"], g[:3, :3] @ base["direction"], atol=1e-6)
+
+
+def test_the_readings_of_phi_s_modes_move_with_the_cloud(generator):
+    with float64_default():
+        policy = RiEMannPolicy.from_yaml("conf/model/cpu.yaml", {"saliency_peak": 0.05})
+    policy = policy.double().eval()
+    xyz, rgb = scene(300, generator)
+    base = policy.read_modes(xyz, rgb, 4)
+    assert len(base.translation) > 1
+    for g in random_pose(MOTIONS, generator=generator):
+        moved = policy.read_modes(apply(g, xyz), rgb, 4)
+        torch.testing.assert_close(moved.pose, g @ base.pose, atol=1e-9, rtol=0)

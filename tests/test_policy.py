@@ -228,3 +228,17 @@ def test_an_anchor_checkpoint_from_before_the_query_point_loads_with_c_zero(tmp_
     torch.save(checkpoint, tmp_path / "old.ckpt")
     policy = RiEMannPolicy.load(tmp_path / "old.ckpt")
     assert policy.config.anchor and torch.equal(policy.anchor_query, torch.zeros(3))
+
+
+def test_phi_s_modes_are_its_peaks_strongest_first_and_apart():
+    from riemann.policy.model import mode_points
+
+    xyz = torch.tensor([[0.0, 0, 0], [0.01, 0, 0], [0.5, 0, 0], [0.51, 0, 0], [1.0, 0, 0]])
+    logits = torch.tensor([5.0, 5.0, 9.0, 1.0, 0.0])
+    modes = mode_points(logits, xyz, 5, separation=0.1, radius=0.05)
+    # the strongest peak read near it (its neighbour at 1 cm weighs e^-8), then the pair at
+    # the origin read as their mean, then the last point; nothing within 10 cm of a mode
+    torch.testing.assert_close(modes[:, 0], torch.tensor([0.50000335, 0.005, 1.0]))
+    assert len(mode_points(logits, xyz, 2, 0.1, 0.05)) == 2
+    with pytest.raises(ValueError, match="modes must be at least 1"):
+        mode_points(logits, xyz, 0, 0.1, 0.05)

@@ -68,3 +68,32 @@ def test_the_evaluation_takes_each_stage_s_settings_and_its_options_override_the
     assert (placer.turns, placer.refined) == ([4], [False])
     NetworkPolicy({"place": placer}, turns=2, refine=["place"]).act("place", observation)
     assert (placer.turns, placer.refined) == ([4, 2], [False, True])
+
+
+def test_turns_and_modes_are_alternatives_and_one_given_overrides_the_other():
+    with pytest.raises(ValueError, match="turns .8. and modes .4. are alternatives"):
+        PredictionSettings(turns=8, modes=4)
+    with pytest.raises(ValueError, match="modes must be at least 1"):
+        PredictionSettings(modes=0)
+    assert PredictionSettings(turns=8).override(modes=4) == PredictionSettings(modes=4)
+    assert PredictionSettings(modes=4).override(turns=8) == PredictionSettings(turns=8)
+    assert PredictionSettings(modes=4).override(turns=1) == PredictionSettings(modes=4)
+
+
+def test_modes_are_verified_by_registration_and_without_it_the_strongest_is_kept(tmp_path):
+    policy = load_policy(write_checkpoint(tmp_path / "pick.ckpt"))
+    xyz = np.random.default_rng(0).uniform(-0.15, 0.15, (400, 3))
+    rgb = np.full_like(xyz, 0.5)
+    strongest = policy.predict(xyz, rgb, refine=False)["pose"]
+    np.testing.assert_allclose(policy.predict(xyz, rgb, refine=False, modes=3)["pose"], strongest)
+
+    class LastFits:  # a template whose registration fits the last reading best
+        def refine_turns(self, scene, candidates, fallback, keep_depth):
+            self.candidates = candidates
+            return SimpleNamespace(pose=candidates[-1])
+
+    policy.template = LastFits()
+    chosen = policy.predict(xyz, rgb, modes=3)["pose"]
+    assert 1 < len(policy.template.candidates) <= 3
+    np.testing.assert_allclose(policy.template.candidates[0], strongest, atol=1e-6)
+    np.testing.assert_allclose(chosen, policy.template.candidates[-1])

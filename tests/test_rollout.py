@@ -140,7 +140,7 @@ class CountingTurns:
     def __init__(self, direction):
         self.direction, self.turns, self.refined = direction, [], []
 
-    def predict(self, xyz, rgb, turns=None, refine=None):
+    def predict(self, xyz, rgb, turns=None, refine=None, modes=None):
         self.turns.append(turns)
         self.refined.append(refine)
         return {"pose": np.eye(4), "direction": self.direction, "saliency_point": np.zeros(3)}

@@ -118,6 +118,11 @@ class ScenePolicy(nn.Module):
         """Weights of a checkpoint written by an older version, as this one loads them."""
         return weights
 
+    def read_modes(self, xyz: torch.Tensor, rgb: torch.Tensor, modes: int) -> Any:
+        """One cloud read from the ``modes`` strongest modes of a heat map (a batch of
+        readings, the strongest first); a policy without a heat map has none."""
+        raise ValueError(f"predict: the {self.name} policy has no heat map to read modes of")
+
     def preprocess(self, xyz: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Crop, voxel grid and point budget of the configuration, on one raw scene."""
         return preprocess_cloud(
@@ -136,10 +141,12 @@ class ScenePolicy(nn.Module):
         tcp_pose: np.ndarray | None = None,
         hand_mask: np.ndarray | None = None,
         in_hand: bool | None = None,
+        modes: int | None = None,
     ) -> dict[str, Any]:
         """Pose (4x4), direction ((3,) or None) and the heat map's point ((3,): phi's
         saliency point for RiEMann) for one raw scene given as numpy arrays. ``turns``,
-        ``refine`` and ``in_hand`` left out (None) are the policy's :attr:`settings`.
+        ``refine``, ``in_hand`` and ``modes`` left out (None) are the policy's
+        :attr:`settings`.
 
         With ``turns`` > 1 the scene is also turned about its centre ``turns - 1`` times
         (fixed turns), each turn predicted in one batch and turned back, and the largest
@@ -150,6 +157,10 @@ class ScenePolicy(nn.Module):
         (:meth:`~riemann.policy.registration.RegistrationTemplate.refine_turns`); the
         direction and the heat map's point are kept.
 
+        With ``modes`` > 1 (``turns`` 1), the scene is read from each of that many modes of
+        the heat map instead (``read_modes``), and with ``refine``, registration verifies
+        each reading as it does the turns'; without it the strongest mode's is kept.
+
         With ``refine`` and ``in_hand``, a held template and the hand's pose ``tcp_pose``
         (a robot knows it), the pose is moved by how the object sits in the hand against the
         demonstrations' hold (:func:`~riemann.policy.registration.in_hand`, registered on
@@ -157,7 +168,7 @@ class ScenePolicy(nn.Module):
         then holds that registration (a :class:`Refinement`), else None.
         """
         check_cloud(xyz, rgb, "predict", min_points=self.config.min_roi_points)
-        settings = self.settings.override(turns, refine, in_hand)
+        settings = self.settings.override(turns=turns, refine=refine, in_hand=in_hand, modes=modes)
         turns, refine = settings.turns, settings.refine
         hand = _hand_points(xyz, tcp_pose, hand_mask)
         scene = xyz = np.asarray(xyz, dtype=np.float64)
@@ -171,24 +182,32 @@ class ScenePolicy(nn.Module):
         clouds = [preprocess_cloud(turn(xyz, R, centre), rgb, config) for R in rotations]
         param = next(self.parameters())
         to = dict(dtype=param.dtype, device=param.device)
-        out = self(
-            [torch.as_tensor(c[0], **to) for c in clouds],
-            [torch.as_tensor(c[1], **to) for c in clouds],
-        )
-        prediction = average_turns(
-            rotations,
-            centre,
-            pose=_numpy(out.pose),
-            saliency_point=_numpy(out.saliency_point),
-            direction=None if out.direction is None else _numpy(out.direction),
-        )
-        turn_poses = prediction.pop("turn_poses")
+        xyz_in = [torch.as_tensor(c[0], **to) for c in clouds]
+        rgb_in = [torch.as_tensor(c[1], **to) for c in clouds]
+        if settings.modes > 1:  # readings of one cloud from phi's modes: hypotheses
+            out = self.read_modes(xyz_in[0], rgb_in[0], settings.modes)
+            candidates = _numpy(out.pose)
+            prediction = {
+                "pose": candidates[0],
+                "direction": None if out.direction is None else _numpy(out.direction)[0],
+                "saliency_point": _numpy(out.saliency_point)[0],
+            }
+        else:
+            out = self(xyz_in, rgb_in)
+            prediction = average_turns(
+                rotations,
+                centre,
+                pose=_numpy(out.pose),
+                saliency_point=_numpy(out.saliency_point),
+                direction=None if out.direction is None else _numpy(out.direction),
+            )
+            candidates = prediction.pop("turn_poses")
         if refine and self.template is not None:
             # A place registers onto its receiver, the same in every scene, and the hold
             # is in_hand's: the network's depth is kept only where the target object
             # itself is registered, which new instances change (the module's note).
             keep_depth = self.held_template is None
-            refined = self.template.refine_turns(scene, turn_poses, prediction["pose"], keep_depth)
+            refined = self.template.refine_turns(scene, candidates, prediction["pose"], keep_depth)
             prediction["pose"] = refined.pose
         prediction["in_hand"] = None
         if refine and settings.in_hand and self.held_template is not None and tcp_pose is not None:

@@ -106,6 +106,25 @@ def near_peak(logits: torch.Tensor, points: PointBatch, radius: float) -> torch.
     return logits.masked_fill(far, -torch.inf)
 
 
+def mode_points(
+    logits: torch.Tensor, xyz: torch.Tensor, count: int, separation: float, radius: float
+) -> torch.Tensor:
+    """Up to ``count`` modes of one cloud's heat map ``logits`` (N,), (K, 3): greedily the
+    top-scoring point at least ``separation`` from the modes before, each read as the
+    softmax mean of the points within ``radius`` of it; the first is the strongest."""
+    if count < 1:
+        raise ValueError(f"modes must be at least 1, got {count}")
+    free = torch.ones_like(logits, dtype=torch.bool)
+    modes = []
+    while len(modes) < count and bool(free.any()):
+        top = int(logits.masked_fill(~free, -torch.inf).argmax())
+        distance = (xyz - xyz[top]).norm(dim=-1)
+        weights = torch.softmax(logits.masked_fill(distance >= radius, -torch.inf), 0)
+        modes.append(weights @ xyz)
+        free &= distance >= separation
+    return torch.stack(modes)
+
+
 def nearest_points(xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
     """The point of each cloud ``xyz[b]`` (N_b, 3) nearest ``target[b]`` -> (B, 3): the
     anchor of ``anchor: true``, which moves with the cloud."""
@@ -252,8 +271,42 @@ class RiEMannPolicy(ScenePolicy):
         """
         teacher = teacher or TeacherForcing()
         points = as_point_batch(xyz, rgb, mask, min_points=self.config.min_roi_points)
-        dtype = points.xyz.dtype
         saliency_logits, saliency_point = self.locate(points)
+        return self.read_from(points, saliency_logits, saliency_point, teacher)
+
+    @torch.no_grad()
+    def read_modes(self, xyz: torch.Tensor, rgb: torch.Tensor, modes: int) -> PolicyOutput:
+        """One cloud (N, 3) read from each of phi's ``modes`` strongest modes: B = K <=
+        ``modes`` readings, psi1 and psi2 run on each mode's ROI in one batch, phi once.
+
+        The modes are phi's top-scoring points at least r2 + ``saliency_peak`` apart
+        (greedy), each read as the softmax mean near it (:func:`mode_points`), the first
+        as :meth:`locate` reads it: hypotheses for registration to verify where the
+        strongest mode is on the wrong object or part. Distances and scores only:
+        equivariant like the reading itself."""
+        points = as_point_batch([xyz], [rgb], min_points=self.config.min_roi_points)
+        logits, first = self.locate(points)
+        radius = self.config.saliency_peak or self.config.r2
+        centres = mode_points(logits, points.xyz, modes, self.config.r2 + radius, radius)
+        centres[0] = first[0]
+        k, n = len(centres), len(points.xyz)
+        copies = PointBatch(
+            points.xyz.repeat(k, 1),
+            points.rgb.repeat(k, 1),
+            torch.arange(k, device=xyz.device).repeat_interleave(n),
+            k,
+        )
+        return self.read_from(copies, logits.repeat(k), centres, TeacherForcing())
+
+    def read_from(
+        self,
+        points: PointBatch,
+        saliency_logits: torch.Tensor,
+        saliency_point: torch.Tensor,
+        teacher: TeacherForcing,
+    ) -> PolicyOutput:
+        """psi1 and psi2 from phi's reading (its logits (M,), its point (B, 3))."""
+        dtype = points.xyz.dtype
         roi_center = teacher.roi_center
         centre = saliency_point.detach() if roi_center is None else roi_center.to(dtype)
         roi, translation_logits, w_t, point = self.translate(points, centre)

@@ -23,20 +23,31 @@ class PredictionSettings:
     turns: int = 1  # of the scene, averaged (riemann.policy.turns)
     refine: bool = True  # by the registration template, where the checkpoint has one
     in_hand: bool = True  # a refined place moved by how the object sits in the hand
+    # phi's strongest modes read as hypotheses for registration to choose between
+    # (RiEMannPolicy.read_modes); 1: the strongest alone. An alternative to turns.
+    modes: int = 1
 
     def __post_init__(self) -> None:
-        if isinstance(self.turns, bool) or not isinstance(self.turns, int) or self.turns < 1:
-            raise ValueError(f"turns must be at least 1 (an integer), got {self.turns!r}")
+        for name in ("turns", "modes"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be at least 1 (an integer), got {value!r}")
+        if self.turns > 1 and self.modes > 1:
+            raise ValueError(
+                f"turns ({self.turns}) and modes ({self.modes}) are alternatives: one of them is 1"
+            )
         for name in ("refine", "in_hand"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
 
-    def override(
-        self, turns: int | None = None, refine: bool | None = None, in_hand: bool | None = None
-    ) -> PredictionSettings:
-        """These settings with those given (not None) in their place."""
-        given = {"turns": turns, "refine": refine, "in_hand": in_hand}
-        return replace(self, **{k: v for k, v in given.items() if v is not None})
+    def override(self, **given: Any) -> PredictionSettings:
+        """These settings with those given (not None) in their place; a count given alone
+        of turns and modes sets the other to 1, so that it overrides the checkpoint's."""
+        given = {k: v for k, v in given.items() if v is not None}
+        for name, other in (("turns", "modes"), ("modes", "turns")):
+            if given.get(name, 1) > 1 and other not in given:
+                given[other] = 1
+        return replace(self, **given)
 
     def state(self) -> dict[str, Any]:
         """The checkpoint entry (:data:`CHECKPOINT_KEY`)."""
