@@ -83,12 +83,17 @@ def _voxel_scene(seed: int) -> np.ndarray:
     return pointcloud.voxel_downsample(xyz, np.zeros_like(xyz), 0.01)[0]
 
 
+def _clouds_and_starts(seed: int, points: int):
+    """A voxelised scene and a uniform cloud of ``points``, each with a random start."""
+    assert sampling._extension() is not None, "no C++ toolchain to build it"
+    rng = np.random.default_rng(seed)
+    for xyz in (_voxel_scene(seed), rng.uniform(0, 0.3, size=(points, 3))):
+        yield xyz, int(np.random.default_rng(seed).integers(len(xyz)))
+
+
 @pytest.mark.parametrize(("seed", "k"), [(0, 4096), (1, 500), (2, 2)])
 def test_the_compiled_sampler_keeps_open3ds_points_at_a_count(seed, k):
-    assert sampling._extension() is not None, "no C++ toolchain to build it"
-    clouds = [_voxel_scene(seed), np.random.default_rng(seed).uniform(0, 0.3, size=(6000, 3))]
-    for xyz in clouds:
-        start = int(np.random.default_rng(seed).integers(len(xyz)))
+    for xyz, start in _clouds_and_starts(seed, 6000):
         fast = sampling.farthest_point_indices(xyz, k, start)
         assert len(fast) == k and start in fast
         assert np.array_equal(fast, sampling.farthest_point_indices_open3d(xyz, k, start))
@@ -96,10 +101,7 @@ def test_the_compiled_sampler_keeps_open3ds_points_at_a_count(seed, k):
 
 @pytest.mark.parametrize(("seed", "spacing"), [(0, 0.0172), (1, 0.012), (2, 0.03), (3, 0.1)])
 def test_the_compiled_spaced_sampler_keeps_the_numpy_samplers_points(seed, spacing):
-    assert sampling._extension() is not None, "no C++ toolchain to build it"
-    clouds = [_voxel_scene(seed), np.random.default_rng(seed).uniform(0, 0.3, size=(3000, 3))]
-    for xyz in clouds:
-        start = int(np.random.default_rng(seed).integers(len(xyz)))
+    for xyz, start in _clouds_and_starts(seed, 3000):
         fast = sampling.spaced_indices(xyz, spacing, start)
         assert len(fast) > 5 and start in fast
         assert np.array_equal(fast, sampling.spaced_indices_numpy(xyz, spacing, start))
