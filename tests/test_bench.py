@@ -50,14 +50,14 @@ class _FixedPose:
     config = type("Config", (), {"preprocess": _Preprocess})
     template = None
 
-    def predict(self, xyz, rgb, refine=True):
+    def predict(self, xyz, rgb, turns=1, refine=True):
         return {"pose": np.eye(4)}
 
 
 class _FarthestPointsFrame(_FixedPose):
     """Centroid and a frame from the two points farthest from it: exactly equivariant."""
 
-    def predict(self, xyz, rgb, refine=True):
+    def predict(self, xyz, rgb, turns=1, refine=True):
         c = xyz.mean(0)
         b, a = xyz[np.argsort(np.linalg.norm(xyz - c, axis=1))[-2:]] - c
         e1 = a / np.linalg.norm(a)

@@ -74,7 +74,7 @@ def rigid_errors(
         row, row_gap = [], []
         for R in rotations[i * motions : (i + 1) * motions]:
             g = _motion(R, centre)
-            moved = policy.predict(turn(xyz, R, centre), rgb, 1, refine)["pose"]
+            moved = policy.predict(turn(xyz, R, centre), rgb, turns=1, refine=refine)["pose"]
             row.append(geodesic_distance(g @ demo.pose, moved))
             row_gap.append(geodesic_distance(g @ pose, moved))
         turned.append(row)
