@@ -37,6 +37,7 @@ from riemann import paper
 from riemann.files import atomic_write, write_json, write_text
 from riemann.policy import POLICIES
 from riemann.policy.config import CONF_DIR, resolve_config_path
+from riemann.policy.registration import write_checkpoint_entries
 from riemann.policy.settings import CHECKPOINT_KEY as SETTINGS_KEY
 from riemann.policy.settings import PredictionSettings
 from riemann.runs import fit_in_subprocess
@@ -147,11 +148,9 @@ def ship(checkpoint: Path, target: Path) -> None:
 def record_settings(checkpoint: Path, settings: PredictionSettings) -> None:
     """Write ``settings`` into a shipped checkpoint (atomically; untouched where it records
     them already), so that its predictions without options are its table row's."""
-    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    if ckpt.get(SETTINGS_KEY) != settings.state():
-        ckpt[SETTINGS_KEY] = settings.state()
-        with atomic_write(checkpoint, binary=True) as f:
-            torch.save(ckpt, f)
+    recorded = torch.load(checkpoint, map_location="cpu", weights_only=True).get(SETTINGS_KEY)
+    if recorded != settings.state():
+        write_checkpoint_entries(checkpoint, {SETTINGS_KEY: settings.state()})
 
 
 def train_stage(

@@ -20,13 +20,13 @@ from riemann.policy.registration import (
     MAX_DISTANCE,
     Refinement,
     RegistrationTemplate,
-    attach_templates,
     dominant_plane,
     held_template,
     in_hand,
     local_points,
     main,
     templates_of_checkpoint,
+    write_checkpoint_entries,
 )
 
 GRASP = np.eye(4)
@@ -240,7 +240,9 @@ def test_a_checkpoint_without_its_demos_or_with_a_broken_template_is_named(tmp_p
     with pytest.raises(FileNotFoundError, match="--episodes 2 --seed 3 --out"):
         templates_of_checkpoint(path, tmp_path)
     for key in (CHECKPOINT_KEY, HELD_KEY):
-        attach_templates(path, {CHECKPOINT_KEY: template.state(), HELD_KEY: template.state()})
+        write_checkpoint_entries(
+            path, {CHECKPOINT_KEY: template.state(), HELD_KEY: template.state()}
+        )
         broken = torch.load(path, weights_only=True)
         broken[key]["points"] = torch.zeros(5, 2)
         torch.save(broken, path)

@@ -293,9 +293,9 @@ def in_hand(
     return Refinement(moved, found.fitness, found.angle_deg, found.distance, found.accepted)
 
 
-def attach_templates(checkpoint: str | Path, entries: dict[str, dict]) -> None:
-    """Write a policy's template ``entries`` (``ScenePolicy.template_state``) into the
-    training checkpoint ``checkpoint`` (atomically)."""
+def write_checkpoint_entries(checkpoint: str | Path, entries: dict[str, dict]) -> None:
+    """Write ``entries`` into the checkpoint file ``checkpoint`` (atomically): a policy's
+    templates (``ScenePolicy.template_state``), its prediction settings."""
     ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
     ckpt.update(entries)
     with atomic_write(checkpoint, binary=True) as f:
@@ -341,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, FileNotFoundError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-        attach_templates(path, policy.template_state())
+        write_checkpoint_entries(path, policy.template_state())
         held = policy.held_template
         print(
             f"{path}: template of {len(policy.template.points)} points, radius "
