@@ -46,6 +46,9 @@ from riemann.tables import markdown_table, write_csv
 
 RESULTS = Path("results")
 POLICY = "riemann"  # the policy of the preset's ``stages``; ``baselines`` name the others
+# The recipes of conf/recipe/ by the kind of stage a preset names, applied in order: one
+# for grasps of an object, one for places onto a receiver, the grasp's for a turn.
+RECIPE_KINDS = {"grasp": ("grasp",), "place": ("place",), "turn": ("grasp", "turn")}
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,7 @@ class TaskPreset:
     turns: int = 1  # of the scene, averaged
     refine: tuple[str, ...] | None = None  # stages refined by registration; None: every one
     in_hand: bool = True  # a refined place moved by how the object sits in the hand
+    modes: tuple[tuple[str, int], ...] = ()  # phi's modes read per stage; others 1
 
     policy: str = POLICY
 
@@ -86,7 +90,10 @@ class TaskPreset:
             raise ValueError(f"{path}: {key} must be {list(STAGES[task])}, got {list(stages)}")
         demos, evaluation = data.get("demos", {}), data.get("evaluation", {})
         if policy != POLICY:
-            evaluation = {**evaluation, "turns": 1, "refine": []}
+            evaluation = {**evaluation, "turns": 1, "refine": [], "modes": {}}
+        modes = evaluation.get("modes") or {}
+        if not isinstance(modes, dict) or not set(modes) <= set(STAGES[task]):
+            raise ValueError(f"{path}: evaluation.modes must map stages of {task} to counts")
         return cls(
             task=task,
             recipes={s: _recipe_paths(stages[s]) for s in STAGES[task]},
@@ -99,12 +106,13 @@ class TaskPreset:
             turns=int(evaluation.get("turns", 1)),
             refine=None if "refine" not in evaluation else tuple(evaluation["refine"] or ()),
             in_hand=bool(evaluation.get("in_hand", True)),
+            modes=tuple(sorted((s, int(k)) for s, k in modes.items())),
         )
 
     def prediction(self, stage: str) -> PredictionSettings:
         """How ``stage``'s predictions are made in this preset's table row."""
         refine = self.refine is None or stage in self.refine
-        return PredictionSettings(self.turns, refine, self.in_hand)
+        return PredictionSettings(self.turns, refine, self.in_hand, dict(self.modes).get(stage, 1))
 
     def fit_args(self, stage: str, data: Path) -> list[str]:
         """The ``riemann.fit`` arguments that train ``stage`` on this preset's demos."""
@@ -120,7 +128,10 @@ class TaskPreset:
 
 
 def _recipe_paths(entry: str | list[str]) -> tuple[Path, ...]:
-    """A stage's recipe, or its list of recipes applied in order, as resolved paths."""
+    """A stage's kind of recipe (:data:`RECIPE_KINDS`), its recipe file, or its list of
+    files applied in order, as resolved paths."""
+    if isinstance(entry, str) and entry in RECIPE_KINDS:
+        return tuple(CONF_DIR / "recipe" / f"{name}.yaml" for name in RECIPE_KINDS[entry])
     return tuple(resolve_config_path(p) for p in ([entry] if isinstance(entry, str) else entry))
 
 

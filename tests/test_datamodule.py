@@ -104,8 +104,9 @@ def test_target_hue_turns_the_target_alone_and_keeps_its_saturation_and_value():
     assert np.ptp(hues) > 0.05, "the target's hue did not change between samples"
 
 
-def test_target_motion_turns_the_target_and_its_pose_by_one_motion_and_sets_it_down():
+def test_target_motion_turns_the_target_its_pose_and_direction_by_one_motion_and_sets_it_down():
     demo = _masked_demo()
+    demo.direction = np.array([0.0, 0.6, 0.8])
     no_colour = ColorAugmentation(jitter_std=0, drop_fraction=0, hsv_probability=0)
     config = PreprocessConfig(crop_side=None)  # no budget: the points keep their order
     dataset = DemoDataset([demo], config, no_colour, target=TargetMotion(probability=1.0))
@@ -119,6 +120,7 @@ def test_target_motion_turns_the_target_and_its_pose_by_one_motion_and_sets_it_d
         np.testing.assert_allclose(g[:3, :3] @ g[:3, :3].T, np.eye(3), atol=1e-9)
         assert np.degrees(np.arccos((np.trace(g[:3, :3]) - 1) / 2)) > 1  # it did turn
         np.testing.assert_allclose(xyz[mask], before.xyz[mask] @ g[:3, :3].T + g[:3, 3], atol=1e-5)
+        np.testing.assert_allclose(item["direction"].numpy(), g[:3, :3] @ demo.direction, atol=1e-9)
         np.testing.assert_array_equal(xyz[~mask], before.xyz[~mask])
         assert xyz[mask, 2].min() == pytest.approx(before.xyz[mask, 2].min(), abs=1e-5)
 

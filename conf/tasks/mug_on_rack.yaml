@@ -1,19 +1,7 @@
 # python -m riemann.reproduce --task mug_on_rack: demos, one policy per stage, physics evaluation.
 task: mug_on_rack
 demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
-stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
-  # NI: new mug colours; a dense heat map keeps phi's peak on the mug, not the table; NP:
-  # the mug turned at random on the table in half the samples, psi2 trained off the point;
-  # DO: the mug as dense whatever else is on the table
-  pick:
-    - conf/recipe/sim_pick.yaml
-    - conf/recipe/target_colour.yaml
-    - conf/recipe/phi_heatmap.yaml
-    - conf/recipe/target_motion.yaml
-    - conf/recipe/pool_jitter.yaml
-    - conf/recipe/even_spacing.yaml
-  # phi tells the top peg from the lower ones, by their shape and not their density
-  place: [conf/recipe/sim_anchor.yaml, conf/recipe/deep_phi.yaml, conf/recipe/local_thinning.yaml]
+stages: {pick: grasp, place: place}  # kinds of recipe (conf/recipe/<kind>.yaml)
 evaluation:
   settings: [T, NI, NP, DO, ALL]
   episodes: 20

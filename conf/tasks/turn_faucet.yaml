@@ -1,9 +1,7 @@
 # python -m riemann.reproduce --task turn_faucet: demos, one policy per stage, physics evaluation.
 task: turn_faucet
 demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
-stages:  # a riemann.fit recipe per stage, over conf/fit.yaml and conf/recipe/sim_pick.yaml
-  grasp: conf/recipe/sim_anchor.yaml  # the push pose lies beside the lever, off the cloud
-  turn: [conf/recipe/sim_turn.yaml, conf/recipe/turn_phi.yaml]  # the direction, re-predicted every control step
+stages: {grasp: grasp, turn: turn}  # kinds of recipe (conf/recipe/<kind>.yaml; turn: grasp + turn)
 evaluation:
   settings: [T, NI, NP, DO, ALL]
   episodes: 20
@@ -17,4 +15,4 @@ evaluation:
 baselines:  # python -m riemann.reproduce --task turn_faucet --policy NAME: same demos and seeds
   pointnet2:  # the non-equivariant PointNet++ baseline, trained with SE(3) augmentation
     grasp: conf/recipe/pointnet2.yaml
-    turn: [conf/recipe/pointnet2.yaml, conf/recipe/sim_turn.yaml]  # + the direction
+    turn: [conf/recipe/pointnet2.yaml, conf/recipe/turn.yaml]  # + the direction

@@ -115,8 +115,8 @@ class TargetMotion:
     table is a motion of the mug against the table, which 10 upright demos never show
     (setting NP). Applied to a sample with ``probability``; the rotation is uniform on
     SO(3). Needs demos with a ``target_mask`` and a stage whose target moves with the
-    object (pick, grasp). Heights are along the cloud's z axis (the world frame of
-    :mod:`riemann.sim`).
+    object (pick, grasp, turn: its direction turns too). Heights are along the cloud's z
+    axis (the world frame of :mod:`riemann.sim`).
     """
 
     probability: float = 0.5
@@ -126,12 +126,12 @@ class TargetMotion:
             raise ValueError(f"target motion probability must be in (0, 1], got {self.probability}")
 
     def __call__(
-        self, xyz: np.ndarray, mask: np.ndarray, pose: np.ndarray, rng: np.random.Generator
+        self, xyz: np.ndarray, mask: np.ndarray, rng: np.random.Generator
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The cloud ``xyz`` (N, 3) with its points ``mask`` moved, and the target ``pose``
-        (4, 4) with them; both as given when not drawn."""
+        """The cloud ``xyz`` (N, 3) with its points ``mask`` moved, and the motion (4, 4)
+        that moved them, for the target pose and direction; the identity when not drawn."""
         if rng.random() >= self.probability or not mask.any():
-            return xyz, pose
+            return xyz, np.eye(4)
         target = xyz[mask]
         R = Rotation.random(random_state=rng).as_matrix()
         centre = target.mean(0)
@@ -142,7 +142,7 @@ class TargetMotion:
         g[:3, :3], g[:3, 3] = R, centre - R @ centre + [0.0, 0.0, shift]
         out = xyz.copy()
         out[mask] = moved
-        return out, g @ pose
+        return out, g
 
 
 @dataclass(frozen=True)

@@ -123,7 +123,9 @@ class DemoDataset(Dataset):
         pose, direction = s.pose, s.direction
         if rng is not None:
             if self.target_motion is not None:
-                xyz, pose = self.target_motion(xyz, mask, pose, rng)
+                xyz, g = self.target_motion(xyz, mask, rng)
+                pose = g @ pose
+                direction = None if direction is None else g[:3, :3] @ direction
             keep = np.arange(len(xyz))
             if self.thinning is not None:
                 keep = np.flatnonzero(self.thinning(xyz, pose[:3, 3], rng))
