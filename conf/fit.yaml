@@ -1,5 +1,5 @@
 # The trainer of `python -m riemann.fit`. Its default model and data (the embedded default:
-# the mug_on_rack pick stage from 10 simulated demonstrations) are conf/recipe/sim_pick.yaml,
+# the mug_on_rack pick stage from 10 simulated demonstrations) are conf/recipe/grasp.yaml,
 # the second default config file; `--config RECIPE` overrides them (conf/recipe/).
 seed_everything: 0
 trainer:

@@ -1,8 +1,8 @@
 """``python -m riemann.fit``: train a policy with LightningCLI.
 
 With no arguments it runs the embedded default: the trainer of ``conf/fit.yaml`` and the
-recipe ``conf/recipe/sim_pick.yaml`` (the mug_on_rack pick stage from 10 simulated
-demonstrations, generated and cached on first use). Any option can be overridden
+recipe ``conf/recipe/grasp.yaml`` (the mug_on_rack pick stage from 10 simulated
+demonstrations, generated and cached on first use), the shipped pick's own recipe. Any option can be overridden
 (``--trainer.max_epochs 5``) or a recipe added on top (``--config my.yaml``);
 ``--print_config`` shows the resolved configuration, and ``--ckpt_path last`` resumes.
 Recipes compose: their ``model.model_overrides`` are merged in the order given
@@ -34,7 +34,7 @@ from riemann.policy.config import CONF_DIR, deep_merge
 
 DEFAULT_ROOT = "outputs/fit"  # where outputs go without --trainer.default_root_dir
 # The trainer, then the embedded default's recipe; a --config given by the user goes on top.
-DEFAULT_CONFIGS = (CONF_DIR / "fit.yaml", CONF_DIR / "recipe" / "sim_pick.yaml")
+DEFAULT_CONFIGS = (CONF_DIR / "fit.yaml", CONF_DIR / "recipe" / "grasp.yaml")
 
 
 OVERRIDES = "--model.model_overrides"

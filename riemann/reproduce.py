@@ -46,9 +46,9 @@ from riemann.tables import markdown_table, write_csv
 
 RESULTS = Path("results")
 POLICY = "riemann"  # the policy of the preset's ``stages``; ``baselines`` name the others
-# The recipes of conf/recipe/ by the kind of stage a preset names, applied in order: one
-# for grasps of an object, one for places onto a receiver, the grasp's for a turn.
-RECIPE_KINDS = {"grasp": ("grasp",), "place": ("place",), "turn": ("grasp", "turn")}
+# The recipes of conf/recipe/ by the kind of stage a preset names, applied in order: the
+# grasp of an object, and what a place onto a receiver or a turn changes in it.
+RECIPE_KINDS = {"grasp": ("grasp",), "place": ("grasp", "place"), "turn": ("grasp", "turn")}
 
 
 @dataclass(frozen=True)
@@ -269,7 +269,7 @@ def _load_reports(results: Path) -> dict[tuple[str, str], dict]:
 
 
 def _recipe_name(record: dict) -> str:
-    """``sim_pick``, or ``pointnet2+sim_turn`` for a stage trained on two recipes; with
+    """``grasp``, or ``grasp+turn`` for a stage trained on two recipes; with
     `` (+ --fit-arg)`` where extra ``riemann.fit`` arguments changed it (its record has them)."""
     name = "+".join(Path(p).stem for p in record.get("recipe", "?").split())
     return f"{name} (+ --fit-arg)" if record.get("fit_args") else name

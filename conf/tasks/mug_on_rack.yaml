@@ -1,7 +1,7 @@
 # python -m riemann.reproduce --task mug_on_rack: demos, one policy per stage, physics evaluation.
 task: mug_on_rack
 demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
-stages: {pick: grasp, place: place}  # kinds of recipe (conf/recipe/<kind>.yaml)
+stages: {pick: grasp, place: place}  # kinds of recipe (conf/recipe/; place: grasp + place)
 evaluation:
   settings: [T, NI, NP, DO, ALL]
   episodes: 20

@@ -1,7 +1,7 @@
 # python -m riemann.reproduce --task plane_on_shelf: demos, one policy per stage, physics evaluation.
 task: plane_on_shelf
 demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
-stages: {pick: grasp, place: place}  # kinds of recipe (conf/recipe/<kind>.yaml)
+stages: {pick: grasp, place: place}  # kinds of recipe (conf/recipe/; place: grasp + place)
 evaluation:
   settings: [T, NI, NP, DO, ALL]
   episodes: 50  # 20 left intervals 0.4 wide

@@ -1,7 +1,7 @@
 # python -m riemann.reproduce --task turn_faucet: demos, one policy per stage, physics evaluation.
 task: turn_faucet
 demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
-stages: {grasp: grasp, turn: turn}  # kinds of recipe (conf/recipe/<kind>.yaml; turn: grasp + turn)
+stages: {grasp: grasp, turn: turn}  # kinds of recipe (conf/recipe/; turn: grasp + turn)
 evaluation:
   settings: [T, NI, NP, DO, ALL]
   episodes: 20

@@ -85,7 +85,7 @@ class DemoDataset(Dataset):
     changes (the points it averages), and a stage that keeps every voxel (no point budget)
     otherwise sees one discretisation of each demo in every epoch and can learn it: the
     plane place trained so read 1 of 40 turned held-out T shelves the wrong way round, and
-    none with it (``conf/recipe/random_grid.yaml``, ``python -m riemann.bench.rigid``).
+    none with it (``docs/recipes.md``, ``python -m riemann.bench.rigid``).
     """
 
     def __init__(

@@ -40,7 +40,7 @@ def heatmap_divergence(
     psi1, whose ROI holds no far context, it is what lets psi1 find the target from an
     ROI that is off (``roi_jitter``); for phi it sharpens the map but leans on the scene's
     context (``results/learning/README.md``), so it is on only where phi must find a
-    small anchor in a whole scene (``conf/recipe/sim_anchor.yaml``).
+    small anchor or object in a whole scene (``conf/recipe/grasp.yaml``, ``place.yaml``).
     """
     points, logits = {
         "saliency": (out.points, out.saliency_logits),
