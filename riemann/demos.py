@@ -78,7 +78,9 @@ def generate(
             continue
         env = make(task, setting, s, n_points=n_points, user_mesh=mesh, instance=instance)
 
-        def record(stage: str, observation: Observation, target: dict, env=env, paths=paths):
+        def record(
+            stage: str, observation: Observation, target: dict, _action, env=env, paths=paths
+        ):
             demo = Demo(
                 observation.xyz,
                 observation.rgb,

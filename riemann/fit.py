@@ -2,8 +2,9 @@
 
 With no arguments it runs the embedded default: the trainer of ``conf/fit.yaml`` and the
 recipe ``conf/recipe/grasp.yaml`` (the mug_on_rack pick stage from 10 simulated
-demonstrations, generated and cached on first use), the shipped pick's own recipe. Any option can be overridden
-(``--trainer.max_epochs 5``) or a recipe added on top (``--config my.yaml``);
+demonstrations, generated and cached on first use), the shipped pick's own recipe. Any
+option can be overridden (``--trainer.max_epochs 5``) or a recipe added on top
+(``--config my.yaml``);
 ``--print_config`` shows the resolved configuration, and ``--ckpt_path last`` resumes.
 Recipes compose: their ``model.model_overrides`` are merged in the order given
 (:func:`compose_model_overrides`), where jsonargparse would keep only the last one.

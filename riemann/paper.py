@@ -42,6 +42,7 @@ PERACT_GEODESIC: dict[str, dict[str, float]] = {
 # Which of the paper's rows each of our policies is compared with: (name, success, D_geo).
 COMPARED_ROW: dict[str, tuple[str, dict, dict]] = {
     "riemann": ("RiEMann", SUCCESS, GEODESIC),
+    "riemann-network": ("RiEMann", SUCCESS, GEODESIC),
     "pointnet2": ("PerAct", PERACT_SUCCESS, PERACT_GEODESIC),
 }
 

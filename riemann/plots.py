@@ -74,38 +74,68 @@ def plot_predictions(
     return save(fig, path)
 
 
-def plot_saliency(
+# The Panda hand in its TCP frame (riemann.sim.robot): fingertips 4 cm either side of the
+# TCP along the closing axis (y), 5 cm long, the palm, then the flange 10.34 cm back.
+GRIPPER_OUTLINE = np.array(
+    [[0, -0.04, 0], [0, -0.04, -0.05], [0, 0.04, -0.05], [0, 0.04, 0],
+     [0, 0.04, -0.05], [0, 0, -0.05], [0, 0, -0.1034]]
+)  # fmt: skip
+
+
+def draw_gripper(ax, pose: np.ndarray, color: str, style: str, label: str) -> None:
+    """The hand's outline at ``pose`` (a TCP frame), as a robot would stand there."""
+    line = GRIPPER_OUTLINE @ pose[:3, :3].T + pose[:3, 3]
+    ax.plot(*line.T, color=color, linestyle=style, linewidth=2.5, label=label)
+
+
+def plot_stage(
     policy,
     xyz: np.ndarray,
     rgb: np.ndarray,
     expert_pose: np.ndarray,
+    predicted_pose: np.ndarray,
     title: str,
     path: str | Path,
+    top: int = 12,
     zoom: float = 0.15,
 ) -> Path:
-    """What a policy saw and did on one scene: left, the whole pre-processed cloud coloured
-    by phi's saliency weights; right, the points within ``zoom`` of the expert's target in
-    their own colours, with the expert's (solid) and the predicted (dashed) gripper frames.
-    ``policy``: any :class:`riemann.policy.ScenePolicy` (the baseline's map lies over its
-    first level's centres)."""
+    """What a policy saw and did in one stage: the scene as the cameras saw it, with the
+    expert's (solid, black) and the predicted (dashed, orange) hand and phi's ``top``
+    strongest points (magenta); right, the same within ``zoom`` of the expert's target.
+    ``predicted_pose`` is the action taken (after any turns, modes and registration);
+    phi's points are its one reading of the scene. ``policy``: any
+    :class:`riemann.policy.ScenePolicy` (the baseline's map lies over its first level's
+    centres)."""
     pts, col = policy.preprocess(xyz, rgb)
     param = next(policy.parameters())
     with torch.no_grad():
         out = policy(
             [torch.as_tensor(pts, dtype=param.dtype)], [torch.as_tensor(col, dtype=param.dtype)]
         )
-    weights = torch.softmax(out.saliency_logits, 0).double().numpy()
-    on = out.points.xyz.double().numpy()  # the points the map lies over
-    pred = out.pose[0].double().numpy()
-    fig = plt.figure(figsize=(11, 5))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    order = np.argsort(weights)  # the salient points drawn last, on top
-    sc = ax.scatter(*on[order].T, c=weights[order], cmap="viridis", s=2, depthshade=False)
-    fig.colorbar(sc, ax=ax, shrink=0.6, label="saliency weight")
-    ax.set_box_aspect(np.maximum(np.ptp(pts, axis=0), 1e-3))
-    ax.set_title(f"{title}\nsaliency over {len(on)} points", fontsize=9)
-    ax = fig.add_subplot(1, 2, 2, projection="3d")
-    draw_close_up(ax, pts, col, expert_pose, pred, zoom)
-    d = float(geodesic_distance(expert_pose, pred))
-    ax.set_title(f"expert (solid) and predicted (dashed) frames, D_geo {d:.3f}", fontsize=9)
+    on = out.points.xyz.double().numpy()
+    strongest = on[np.argsort(out.saliency_logits.double().numpy())[-top:]]
+    d = float(geodesic_distance(expert_pose, predicted_pose))
+    centre = expert_pose[:3, 3]
+    fig = plt.figure(figsize=(13, 6))
+    for k, (near, name) in enumerate(((None, title), (zoom, f"within {zoom:.2f} m of the target"))):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        keep = np.ones(len(xyz), bool) if near is None else np.all(np.abs(xyz - centre) < near, 1)
+        ax.scatter(*xyz[keep].T, c=np.clip(rgb[keep], 0, 1), s=1 if near is None else 5,
+                   linewidths=0, depthshade=False)  # fmt: skip
+        shown = (
+            strongest if near is None else strongest[np.all(np.abs(strongest - centre) < near, 1)]
+        )
+        ax.scatter(*shown.T, c="magenta", s=40, marker="o", edgecolors="k", depthshade=False,
+                   label=f"phi's {top} strongest points")  # fmt: skip
+        draw_gripper(ax, expert_pose, "k", "-", "expert")
+        draw_gripper(ax, predicted_pose, "tab:orange", "--", f"predicted (D_geo {d:.3f})")
+        ax.view_init(38, -70)  # from in front of the table, above, as the cameras are
+        if near is None:
+            ax.set_box_aspect(np.maximum(np.ptp(xyz, axis=0), 1e-3))
+        else:
+            for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
+                set_lim(c - near, c + near)
+            ax.legend(loc="upper left", fontsize=8)
+        ax.set_axis_off()
+        ax.set_title(name, fontsize=10)
     return save(fig, path)

@@ -46,6 +46,10 @@ from riemann.tables import markdown_table, write_csv
 
 RESULTS = Path("results")
 POLICY = "riemann"  # the policy of the preset's ``stages``; ``baselines`` name the others
+# A second row of RiEMann's: its shipped stages read once and unrefined, the paper's method
+# as the paper describes it (the first row is the shipped configuration the presets say).
+NETWORK_ALONE = "riemann-network"
+NETWORK_ALONE_SETTINGS = PredictionSettings(turns=1, refine=False, in_hand=False, modes=1)
 # The recipes of conf/recipe/ by the kind of stage a preset names, applied in order: the
 # grasp of an object, and what a place onto a receiver or a turn changes in it.
 RECIPE_KINDS = {"grasp": ("grasp",), "place": ("grasp", "place"), "turn": ("grasp", "turn")}
@@ -137,8 +141,16 @@ def _recipe_paths(entry: str | list[str]) -> tuple[Path, ...]:
 
 def policy_results(results: Path, policy: str) -> Path:
     """Where a policy's checkpoints, evaluations and figures go: ``results/`` for RiEMann,
+    ``results/network_alone/`` for its networks alone (no checkpoints of their own),
     ``results/baselines/<policy>/`` for a baseline."""
-    return results if policy == POLICY else results / "baselines" / policy
+    if policy == POLICY:
+        return results
+    return results / "network_alone" if policy == NETWORK_ALONE else results / "baselines" / policy
+
+
+def _checkpoint_results(results: Path, policy: str) -> Path:
+    """Where the checkpoints of a row's policy lie (the network-alone row's are RiEMann's)."""
+    return policy_results(results, POLICY if policy == NETWORK_ALONE else policy)
 
 
 def shipped_checkpoint(task: str, stage: str, results: Path = RESULTS) -> Path:
@@ -247,18 +259,50 @@ def reproduce_task(
         figures=results / "figures" / preset.task,
     )
     report["training"] = training
+    if preset.policy == POLICY:
+        evaluate_network_alone(preset, checkpoints, report, results, episodes)
     return report
+
+
+def evaluate_network_alone(
+    preset: TaskPreset,
+    checkpoints: dict[str, Path],
+    shipped: dict,
+    results: Path,
+    episodes: int | None = None,
+) -> dict:
+    """RiEMann's second row: the shipped stages read once, unrefined, on the same episodes.
+    Where the shipped configuration is that already (the faucet's), its report is the row."""
+    from riemann.rollout import evaluate_in_physics
+
+    out = policy_results(results, NETWORK_ALONE)
+    settings = {s: preset.prediction(s) for s in checkpoints}
+    if all(not p.refine and p.turns == 1 and p.modes == 1 for p in settings.values()):
+        write_json(out / "eval" / preset.task / "evaluation.json", shipped)
+        return shipped
+    a = NETWORK_ALONE_SETTINGS
+    return evaluate_in_physics(
+        preset.task,
+        checkpoints,
+        preset.settings,
+        episodes or preset.episodes,
+        preset.seed,
+        out=out / "eval" / preset.task,
+        figures=out / "figures" / preset.task,
+        turns=a.turns,
+        refine=(),
+        in_hand=a.in_hand,
+        modes=a.modes,
+    )
 
 
 def _load_reports(results: Path) -> dict[tuple[str, str], dict]:
     """Every evaluated (policy, task): RiEMann's under ``results/``, the baselines' under
     ``results/baselines/<policy>/``."""
     baselines = results / "baselines"
-    policies = (
-        [POLICY, *sorted(d.name for d in baselines.iterdir() if d.is_dir())]
-        if (baselines.is_dir())
-        else [POLICY]
-    )
+    policies = [POLICY, NETWORK_ALONE]
+    if baselines.is_dir():
+        policies += sorted(d.name for d in baselines.iterdir() if d.is_dir())
     reports = {}
     for policy in policies:
         for task in TASKS:
@@ -306,7 +350,8 @@ def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str,
     t1b = ["task", "policy", "stage", *SETTINGS]
     rows1, rows1b, rows2, rows3 = [], [], [], []
     for (policy, task), rep in sorted(
-        reports.items(), key=lambda kv: (kv[0][1], kv[0][0] != POLICY)
+        reports.items(),
+        key=lambda kv: (kv[0][1], kv[0][0] not in (POLICY, NETWORK_ALONE), kv[0][0]),
     ):
         row_name, paper_success, paper_geodesic = paper.COMPARED_ROW.get(policy, ("-", {}, {}))
         who = f"{policy} ({row_name})"
@@ -340,7 +385,7 @@ def table_rows(reports: dict[tuple[str, str], dict], results: Path) -> dict[str,
                     *(_stage_success(rep["settings"].get(s), stage) for s in SETTINGS),
                 ]
             )
-            shipped = shipped_checkpoint(task, stage, policy_results(results, policy))
+            shipped = shipped_checkpoint(task, stage, _checkpoint_results(results, policy))
             record = shipped.with_suffix(".json")
             train = json.loads(record.read_text()) if record.exists() else {}
             predict = [

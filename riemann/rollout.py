@@ -357,14 +357,13 @@ def _figure_recorder(policies: dict[str, ScenePolicy], path: Path | None, task, 
         return None
     drawn = []
 
-    def record(stage: str, observation: Observation, target: dict) -> None:
+    def record(stage: str, observation: Observation, target: dict, action: Action) -> None:
         if stage in policies and not drawn:
-            from riemann.plots import plot_saliency
+            from riemann.plots import plot_stage
 
             title = f"{task} / {setting} (seed {seed}), {stage}"
-            plot_saliency(
-                policies[stage], observation.xyz, observation.rgb, target["pose"], title, path
-            )
+            xyz, rgb = observation.xyz, observation.rgb
+            plot_stage(policies[stage], xyz, rgb, target["pose"], action.pose, title, path)
             drawn.append(stage)
 
     return record

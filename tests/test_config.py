@@ -95,16 +95,18 @@ def test_unknown_backbone_and_bad_loss_weights_are_errors():
         LossConfig(heatmap_sigma=0.0)
 
 
-def test_a_recipe_on_top_merges_its_loss_into_the_defaults():
-    """sim_anchor.yaml adds phi's heat map to sim_pick.yaml's loss, field by field."""
+def test_a_recipe_on_top_merges_its_loss_into_the_defaults(tmp_path):
+    """A recipe that names one loss field changes it alone: grasp.yaml's others stay."""
+    recipe = tmp_path / "stronger_heatmap.yaml"
+    recipe.write_text("model:\n  loss: {heatmap_weight: 0.05}\n")
     cli = RiEMannCLI(
         RiEMannModule,
         RiEMannDataModule,
-        args=["--config", "conf/recipe/sim_anchor.yaml"],
+        args=["--config", str(recipe)],
         run=False,
         parser_kwargs={"default_config_files": [str(p) for p in DEFAULT_CONFIGS]},
     )
     assert cli.model.loss == LossConfig(
-        axis_weight=0.1, heatmap_weight=0.01, translation_heatmap_weight=0.01, axis_field_weight=1.0
+        axis_weight=0.1, heatmap_weight=0.05, translation_heatmap_weight=0.01, axis_field_weight=1.0
     )
-    assert cli.model.hparams["loss"]["heatmap_weight"] == 0.01
+    assert cli.model.hparams["loss"]["heatmap_weight"] == 0.05

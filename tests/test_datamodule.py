@@ -31,7 +31,7 @@ def test_without_augmentation_a_sample_is_what_inference_sees(config):
 
 
 def test_a_spacing_keeps_an_objects_density_whatever_else_is_in_the_scene():
-    """Why the mug's pick thins the cloud by a spacing (conf/recipe/even_spacing.yaml): a
+    """Why the mug's pick thins the cloud by a spacing (docs/recipes.md): a
     farthest-point budget spaces points by the whole scene's area, so that other objects
     thin the target; a spacing, or the voxel grid alone, leave it as it is."""
     rng = np.random.default_rng(0)

@@ -11,6 +11,7 @@ import torch
 from riemann import paper, reproduce
 from riemann.files import write_json
 from riemann.reproduce import (
+    NETWORK_ALONE,
     TaskPreset,
     policy_results,
     retrain_stages,
@@ -45,6 +46,33 @@ def test_a_policy_without_recipes_in_the_preset_is_refused():
 def test_a_baseline_writes_under_its_own_results_folder():
     assert policy_results(Path("results"), "riemann") == Path("results")
     assert policy_results(Path("results"), "pointnet2") == Path("results/baselines/pointnet2")
+    assert policy_results(Path("results"), NETWORK_ALONE) == Path("results/network_alone")
+
+
+def test_presets_name_a_kind_of_recipe_and_record_each_stages_prediction():
+    """Three recipe kinds for six stages: a place and a turn are what they change over
+    the grasp; the mug's pick reads phi's modes, the faucet refines no stage."""
+    mug, faucet = TaskPreset.load("mug_on_rack"), TaskPreset.load("turn_faucet")
+    assert [p.name for p in mug.recipes["pick"]] == ["grasp.yaml"]
+    assert [p.name for p in mug.recipes["place"]] == ["grasp.yaml", "place.yaml"]
+    assert [p.name for p in faucet.recipes["turn"]] == ["grasp.yaml", "turn.yaml"]
+    kinds = {p.name for t in TASKS for r in TaskPreset.load(t).recipes.values() for p in r}
+    assert kinds == {"grasp.yaml", "place.yaml", "turn.yaml"}
+    assert not any(faucet.prediction(s).refine for s in STAGES["turn_faucet"])
+
+
+def test_the_network_alone_row_follows_riemanns_and_costs_from_its_checkpoints(tmp_path):
+    eps = [episode("T", 100_000, True, 0.1, predict_s=0.3), episode("T", 100_001, True, 0.2)]
+    write_evaluation(tmp_path, "riemann", eps, "conf/recipe/grasp.yaml", turns=1, refined=["pick"])
+    alone = [episode("T", 100_000, True, 0.4, predict_s=0.1), episode("T", 100_001, False, 0.6)]
+    report = aggregate("mug_on_rack", {"pick": Net()}, ["T"], alone)
+    report.update(episodes_per_setting=2, wall_s=6.0, turns={"pick": 1}, refined=[])
+    write_json(tmp_path / "network_alone" / "eval" / "mug_on_rack" / "evaluation.json", report)
+    t1, _, t2, t3 = (p.read_text() for p in write_tables(tmp_path))
+    assert t1.index("| riemann (RiEMann) |") < t1.index(f"| {NETWORK_ALONE} (RiEMann) | 0.50")
+    assert f"| mug_on_rack | {NETWORK_ALONE} (RiEMann) | pick | 0.500 (0.500) |" in t2
+    # the same shipped checkpoint's recipe and training, its own turns, refinement and time
+    assert f"| mug_on_rack | {NETWORK_ALONE} | pick | grasp | 1 | no | 0.075 |" in t3
 
 
 def episode(setting, seed, success, pick_error, predict_s=0.05):
@@ -115,10 +143,10 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
     ]
     whole = {"resumed": True, "whole_training_timed": True}  # the clock went on counting
     write_evaluation(
-        tmp_path, "riemann", eps, "conf/recipe/sim_pick.yaml", whole, turns=8, refined=["pick"]
+        tmp_path, "riemann", eps, "conf/recipe/grasp.yaml", whole, turns=8, refined=["pick"]
     )
     baseline = [episode("T", 100_000, True, 0.5), episode("T", 100_001, True, 0.7)]
-    recipes = "conf/recipe/pointnet2.yaml conf/recipe/sim_turn.yaml"
+    recipes = "conf/recipe/pointnet2.yaml conf/recipe/turn.yaml"
     older = {"resumed": True, "fit_args": ["--trainer.max_epochs=5"]}  # before the clock
     write_evaluation(tmp_path, "pointnet2", baseline, recipes, older)
     t1, t1b, t2, t3 = (p.read_text() for p in write_tables(tmp_path))
@@ -139,8 +167,8 @@ def test_tables_put_our_cells_beside_the_papers(tmp_path):
     assert "| mug_on_rack | riemann | pick | 1/2 | - | 2/2 | - | - |" in t1b  # T: 1 of 2 held
     assert "| mug_on_rack | riemann | place | 1/1 | - | 2/2 | - | - |" in t1b
     row = f"| 0.050 | {paper.PREDICT_SECONDS:.2f} | 1.50 |"
-    assert "| mug_on_rack | riemann | pick | sim_pick | 8 | yes " + row in t3
-    baseline = "| mug_on_rack | pointnet2 | pick | pointnet2+sim_turn (+ --fit-arg) | 1 | no "
+    assert "| mug_on_rack | riemann | pick | grasp | 8 | yes " + row in t3
+    baseline = "| mug_on_rack | pointnet2 | pick | pointnet2+turn (+ --fit-arg) | 1 | no "
     assert baseline + row in t3
     # Training minutes over every resume; a run resumed from a checkpoint without a clock
     # timed only its own part and says so.

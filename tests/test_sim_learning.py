@@ -46,9 +46,8 @@ def test_embedded_default_learns_the_simulated_mug_pick(tmp_path):
         summary[setting] = {k: v for k, v in r.items() if k.startswith(("mean_", "median_"))}
     physics = evaluate_in_physics("mug_on_rack", {"pick": best}, ["T"], 5)
     summary["physics_T"] = physics["settings"]["T"]
-    write_json(
-        Path(os.environ.get("RIEMANN_SIM_LEARNING_OUT", tmp_path)) / "sim_pick.json", summary
-    )
+    out_dir = Path(os.environ.get("RIEMANN_SIM_LEARNING_OUT", tmp_path))
+    write_json(out_dir / "embedded_default.json", summary)
     print(json.dumps(summary, indent=1))
     assert summary["T"]["mean_geodesic"] < THRESHOLD_T
     assert physics["settings"]["T"]["stages"]["pick"]["succeeded"] >= 4

@@ -21,7 +21,7 @@ SEED = TEST_SEED_START + 7
 def test_expert_succeeds_in_every_stage_with_zero_error():
     env = make("mug_on_rack", "T", SEED)
     seen = []
-    result = run_episode(env, Expert(env), lambda stage, obs, target: seen.append(stage))
+    result = run_episode(env, Expert(env), lambda stage, obs, target, action: seen.append(stage))
     assert result.success and result.reason == ""
     assert seen == ["pick", "place"] == [s.stage for s in result.stages]
     for s in result.stages:

@@ -107,9 +107,10 @@ def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrid
     stages = sweep.train({"r1": 0.12, "r2": 0.02})
     assert set(stages) == {"pick", "place"}
     place = stages["place"]
-    assert place[place.index("--config") + 1].endswith("sim_anchor.yaml")
+    configs = [place[i + 1] for i, arg in enumerate(place) if arg == "--config"]
+    assert [Path(c).name for c in configs] == ["grasp.yaml", "place.yaml"]
     overrides = compose_model_overrides(place)  # as riemann.fit resolves them
-    # The recipes' own (sim_anchor.yaml, then deep_phi.yaml's phi of 4 layers of 10 cm).
+    # The recipes' own (grasp.yaml's anchor, then place.yaml's phi of 4 layers of 10 cm).
     assert overrides["anchor"] is True and overrides["saliency"]["layers"] == 4
     assert (overrides["r1"], overrides["r2"]) == (0.12, 0.02), "and the cell's"
 

@@ -204,25 +204,26 @@ class EpisodeResult:
         }
 
 
-Recorder = Callable[[str, Observation, dict], None]
+Recorder = Callable[[str, Observation, dict, Action], None]
 
 
 def run_episode(env: Env, policy: Policy, record: Recorder | None = None) -> EpisodeResult:
     """Run every stage of ``env`` with ``policy`` until one fails.
 
-    ``record(stage, observation, expert_target)``, when given, is called before each stage
-    is executed (``riemann.demos`` writes the demonstration file there).
+    ``record(stage, observation, expert_target, action)``, when given, is called once each
+    stage's action is chosen, before it is executed (``riemann.demos`` writes the
+    demonstration file there, the evaluation draws its figure).
     """
     t_start = time.perf_counter()
     episode = EpisodeResult(success=True, reason="")
     for stage in env.stages:
         observation = Observation(env)
         expert = env.expert(stage)
-        if record is not None:
-            record(stage, observation, expert)
         t0 = time.perf_counter()
         action = policy.act(stage, observation)
         act_s = time.perf_counter() - t0
+        if record is not None:
+            record(stage, observation, expert, action)
         errors = _errors(expert, action, env, stage)
         outcome = env.execute(stage, action.pose, action.direction)
         episode.stages.append(
