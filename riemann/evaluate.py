@@ -56,7 +56,7 @@ def stage_errors(policy: ScenePolicy, demo: Demo) -> tuple[dict[str, float], np.
     t = target[:, :3, 3]
     forced = policy.teacher_forcing
     # the target, or with anchor: true the anchor
-    ref = policy.reference_point(cloud[0], target) if forced else t
+    ref = policy.reference_point(target) if forced else t
     with torch.no_grad():
         full = policy(*cloud)
         if forced:

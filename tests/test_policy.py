@@ -206,17 +206,28 @@ def test_anchor_offset_turns_with_the_gripper_and_reloads(tmp_path, generator):
     assert torch.allclose(loaded.anchor_offset.double(), policy.anchor_offset)
 
 
-def test_the_anchor_is_the_point_nearest_the_query_and_moves_with_the_scene(generator):
+def test_the_anchor_lies_on_the_cloud_moves_with_the_target_and_gives_back_its_pose(generator):
+    """Calibrated on demos, the anchor t + R c is where the clouds' points nearest the
+    targets lie (their median offset), rigidly attached to the target, and t_o = -c maps
+    it back to the target exactly: no sampling jitter reaches the translation."""
     policy = RiEMannPolicy.from_yaml("conf/model/cpu.yaml", {"anchor": True}).double()
-    policy.anchor_query.copy_(torch.tensor([0.0, 0.1, 0.0]))
-    xyz = torch.rand(300, 3, generator=generator, dtype=torch.float64)
-    target = random_pose(1, generator=generator)[0].double()
-    query = target[:3, 3] + target[:3, :3] @ policy.anchor_query
-    anchor = policy.reference_point([xyz], target[None])[0]
-    assert torch.equal(anchor, xyz[(xyz - query).norm(dim=-1).argmin()])
+    poses = random_pose(6, generator=generator).double()
+    surface = torch.tensor([0.0, 0.1, 0.0], dtype=torch.float64)  # in the gripper's frame
+    clouds = []
+    for pose in poses:  # each cloud: the point at the surface offset, and points far off
+        near = pose[:3, :3] @ surface + pose[:3, 3]
+        far = torch.rand(200, 3, generator=generator, dtype=torch.float64) + 5.0
+        clouds.append(torch.cat([near[None], far]))
+    policy.calibrate(clouds, poses)
+    torch.testing.assert_close(policy.anchor_query, surface)
+    torch.testing.assert_close(policy.anchor_offset, -surface)
+    anchor = policy.reference_point(poses)
+    torch.testing.assert_close(anchor, torch.stack([c[0] for c in clouds]))
     g = random_pose(1, translation_scale=0.5, generator=generator)[0].double()
-    moved = policy.reference_point([apply(g, xyz)], (g @ target)[None])[0]
-    assert torch.allclose(moved, g[:3, :3] @ anchor + g[:3, 3], atol=1e-12)
+    moved = policy.reference_point(g @ poses)
+    torch.testing.assert_close(moved, anchor @ g[:3, :3].T + g[:3, 3])
+    back = anchor + (poses[:, :3, :3] @ policy.anchor_offset[:, None])[..., 0]
+    torch.testing.assert_close(back, poses[:, :3, 3])
 
 
 def test_an_anchor_checkpoint_from_before_the_query_point_loads_with_c_zero(tmp_path):

@@ -20,12 +20,15 @@ on the target and its fields depend on where the ROI's border is.
 ``anchor: true`` is for targets off the cloud (a place stage's hand, about 13 cm from
 every point): phi and psi1 aim at an anchor a, a cloud point, and the translation is
 psi1's point plus the rotated constant ``anchor_offset`` t_o: t = a_hat + R_hat t_o, the
-paper's per-task offset stated equivariantly. In training the anchor is the cloud point
-nearest t + R c, with ``anchor_query`` c a constant of the task in the gripper frame; the
-training module sets c and t_o from the demos. The point nearest the target itself (c = 0)
-jumps between parts of a receiver 13 cm away (6 cm of spread on the rack), the point
-nearest a query on the receiver's surface does not (4 mm). psi2's ROI and pooling are
-centred on the anchor, which lies on the cloud.
+paper's per-task offset stated equivariantly. In training the anchor is a = t + R c, with
+``anchor_query`` c a constant of the task in the gripper frame, so that a moves rigidly
+with the target; the training module sets c from the demos, the median offset of the
+cloud point nearest the target (re-anchored: the point nearest the target itself jumps
+between parts of a receiver 13 cm away, 6 cm of spread on the rack), so that a lies on
+the cloud's surface, and t_o = -c. The nearest cloud point itself is no target: it
+moves with the sampling (up to half the spacing), and that jitter went into every
+translation (the mug pick's held-out T error 1.9 cm against 0.6 cm without the anchor).
+psi2's ROI and pooling are centred on the anchor.
 
 Every step uses positions only through distances, invariant scores and softmax-weighted
 means, so the whole policy is SE(3)-equivariant: move the cloud by ``g`` and the predicted
@@ -188,15 +191,14 @@ class RiEMannPolicy(ScenePolicy):
             centre = self.anchor_query.double().cpu().numpy()
         return centre, radius
 
-    def reference_point(self, xyz: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
+    def reference_point(self, target: torch.Tensor) -> torch.Tensor:
         """(B, 3) the true point phi and psi1 aim at for target poses ``target`` (B, 4, 4):
-        the target's translation t, or with ``anchor: true`` each cloud's point nearest
-        t + R c (c: ``anchor_query``)."""
+        the target's translation t, or with ``anchor: true`` the anchor t + R c
+        (c: ``anchor_query``)."""
         t = target[:, :3, 3]
         if not self.config.anchor:
             return t
-        query = t + target[:, :3, :3] @ self.anchor_query.to(t.dtype)
-        return nearest_points(xyz, query.to(xyz[0].dtype)).to(t.dtype)
+        return t + target[:, :3, :3] @ self.anchor_query.to(t.dtype)
 
     # ------------------------------------------------------------------ training
     def training_loss(
@@ -213,7 +215,7 @@ class RiEMannPolicy(ScenePolicy):
         that psi1 learns to find the target from ROIs as far off as phi's; psi2 pools at
         psi1's prediction, so that it learns correct axes wherever psi1 points, or with
         ``pool_jitter`` at the true point moved by noise of that many metres per axis."""
-        reference = self.reference_point(batch["xyz"], batch["pose"])
+        reference = self.reference_point(batch["pose"])
         teacher = TeacherForcing.on(reference, roi_jitter, pool_jitter=pool_jitter)
         out = self(batch["xyz"], batch["rgb"], teacher=teacher)
         return policy_loss(
@@ -229,9 +231,9 @@ class RiEMannPolicy(ScenePolicy):
     def calibrate(self, xyz: list[torch.Tensor], pose: torch.Tensor) -> None:
         """Constants of the task from the training demos (clouds ``xyz``, target poses
         ``pose`` (B, 4, 4)) before the first step. With ``anchor: true``: the query point
-        c, the median over the demos of R^T (a - t), re-anchored ``ANCHOR_STEPS`` times
-        from the point nearest the target itself, and the offset t_o, their mean of
-        R^T (t - a). Without the anchor there is nothing to set."""
+        c, the median over the demos of R^T (a - t) for a the cloud point nearest
+        t + R c, re-anchored ``ANCHOR_STEPS`` times from the point nearest the target
+        itself, and the offset t_o = -c. Without the anchor there is nothing to set."""
         if not self.config.anchor:
             return
         R_T, t = pose[:, :3, :3].transpose(-1, -2), pose[:, :3, 3]
@@ -242,10 +244,9 @@ class RiEMannPolicy(ScenePolicy):
 
         self.anchor_query.zero_()
         for _ in range(ANCHOR_STEPS):
-            a = self.reference_point(xyz, pose)
+            a = nearest_points(xyz, self.reference_point(pose))
             self.anchor_query.copy_(in_gripper(a - t).median(0).values)
-        a = self.reference_point(xyz, pose)
-        self.anchor_offset.copy_(in_gripper(t - a).mean(0))
+        self.anchor_offset.copy_(-self.anchor_query)
 
     def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
         """The networks' parameters by the learning rate they take (``lr_<name>``)."""
