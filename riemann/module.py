@@ -14,6 +14,7 @@ from dataclasses import asdict
 from typing import Any
 
 import lightning as L
+import numpy as np
 import torch
 
 from riemann.geometry import geodesic_distance, rotation_angle
@@ -71,13 +72,18 @@ class RiEMannModule(L.LightningModule):
 
     def on_train_start(self) -> None:
         """The policy's constants from the training demos (RiEMann's anchor: constants in
-        the gripper frame, so a sample's augmentation does not change them), then its
-        registration templates from the demos as recorded, when the data module has them."""
-        dataset = self.trainer.train_dataloader.dataset
-        items = [dataset[i] for i in range(len(dataset))]
-        pose = torch.stack([it["pose"] for it in items])
-        self.policy.calibrate([it["xyz"] for it in items], pose)
+        the gripper frame, so a sample's augmentation does not change them), from the
+        clouds as recorded where the data module has them (the training samples
+        otherwise), then its registration templates from those demos."""
         demos = getattr(self.trainer.datamodule, "train_demos", None)
+        if demos:
+            clouds = [torch.as_tensor(d.xyz, dtype=torch.float64) for d in demos]
+            pose = torch.as_tensor(np.stack([d.pose for d in demos]), dtype=torch.float64)
+        else:
+            dataset = self.trainer.train_dataloader.dataset
+            items = [dataset[i] for i in range(len(dataset))]
+            clouds, pose = [it["xyz"] for it in items], torch.stack([it["pose"] for it in items])
+        self.policy.calibrate(clouds, pose)
         if demos:
             self.policy.build_templates(demos)
 

@@ -228,6 +228,11 @@ def test_the_anchor_lies_on_the_cloud_moves_with_the_target_and_gives_back_its_p
     torch.testing.assert_close(moved, anchor @ g[:3, :3].T + g[:3, 3])
     back = anchor + (poses[:, :3, :3] @ policy.anchor_offset[:, None])[..., 0]
     torch.testing.assert_close(back, poses[:, :3, 3])
+    # Targets on the cloud (a grasp between its pads) are aimed at directly.
+    on = [torch.cat([c, p[None, :3, 3]]) for c, p in zip(clouds, poses, strict=True)]
+    policy.calibrate(on, poses)
+    assert not policy.anchor_query.any() and not policy.anchor_offset.any()
+    torch.testing.assert_close(policy.reference_point(poses), poses[:, :3, 3])
 
 
 def test_an_anchor_checkpoint_from_before_the_query_point_loads_with_c_zero(tmp_path):

@@ -139,6 +139,12 @@ def _unit(v: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
 
 
 ANCHOR_STEPS = 2  # re-anchorings of the query point: the spread settles after one
+# A target nearer the demos' raw clouds than this (median) lies on the object, between a
+# grasp's pads (the mug's pick: 4 mm), and is aimed at directly (c = 0): through an anchor
+# 1.4 cm off, the mug pick's held-out T D_geo was 0.22-0.65 against 0.16. The others lie
+# off the cloud (the faucet's push pose 1.3 cm beside the lever, the plane's TCP 2.1 cm
+# inside the fuselage, a place 13 cm from everything) and need the anchor.
+ON_CLOUD = 0.008
 
 
 class RiEMannPolicy(ScenePolicy):
@@ -233,7 +239,8 @@ class RiEMannPolicy(ScenePolicy):
         ``pose`` (B, 4, 4)) before the first step. With ``anchor: true``: the query point
         c, the median over the demos of R^T (a - t) for a the cloud point nearest
         t + R c, re-anchored ``ANCHOR_STEPS`` times from the point nearest the target
-        itself, and the offset t_o = -c. Without the anchor there is nothing to set."""
+        itself, and the offset t_o = -c; c = 0 (the target itself) where the targets lie
+        on the cloud (:data:`ON_CLOUD`). Without the anchor there is nothing to set."""
         if not self.config.anchor:
             return
         R_T, t = pose[:, :3, :3].transpose(-1, -2), pose[:, :3, 3]
@@ -243,6 +250,9 @@ class RiEMannPolicy(ScenePolicy):
             return (R_T @ v[..., None])[..., 0]
 
         self.anchor_query.zero_()
+        self.anchor_offset.zero_()
+        if (nearest_points(xyz, t) - t).norm(dim=-1).median() < ON_CLOUD:
+            return
         for _ in range(ANCHOR_STEPS):
             a = nearest_points(xyz, self.reference_point(pose))
             self.anchor_query.copy_(in_gripper(a - t).median(0).values)
