@@ -16,6 +16,7 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
+from lightning.pytorch.callbacks import EMAWeightAveraging
 
 from riemann.geometry import geodesic_distance, rotation_angle
 from riemann.policy import LossConfig, PolicyOutput, policy_from_yaml
@@ -39,6 +40,10 @@ class RiEMannModule(L.LightningModule):
     ``loss``: the loss weights (:class:`LossConfig`). ``roi_jitter``, ``pool_jitter``:
     RiEMann's teacher forcing noise (:meth:`riemann.policy.RiEMannPolicy.training_loss`).
     The first ``position_warmup_epochs`` train positions only. Validation always uses predictions.
+    ``ema_decay``: validate and save an exponential moving average of the weights
+    (Lightning's :class:`~lightning.pytorch.callbacks.EMAWeightAveraging`), not the last
+    step's: from 10 demos, one step moves the weights far (the validation D_geo jumps by
+    0.1-0.2 between epochs), and two trainings of one recipe differed by 4 of 10 new mugs.
     """
 
     def __init__(
@@ -54,8 +59,11 @@ class RiEMannModule(L.LightningModule):
         position_warmup_epochs: int = 1,
         roi_jitter: float = 0.0,
         pool_jitter: float = 0.0,
+        ema_decay: float | None = None,
     ):
         super().__init__()
+        if ema_decay is not None and not 0 < ema_decay < 1:
+            raise ValueError(f"model.ema_decay must be in (0, 1) or null, got {ema_decay}")
         if isinstance(loss, dict):  # read back from a checkpoint's hyper-parameters
             loss = build_config(LossConfig, loss, "model.loss")
         self.loss = loss or LossConfig()
@@ -116,6 +124,12 @@ class RiEMannModule(L.LightningModule):
             "val/saliency_error": (out.saliency_point - target[:, :3, 3]).norm(dim=-1).mean(),
         }
         self.log_dict(metrics, batch_size=bs, prog_bar=True, sync_dist=True)
+
+    def configure_callbacks(self) -> list[L.Callback]:
+        """The weight average, where ``ema_decay`` asks for one."""
+        if self.hparams.ema_decay is None:
+            return []
+        return [EMAWeightAveraging(decay=self.hparams.ema_decay)]
 
     def configure_optimizers(self):
         h = self.hparams

@@ -8,6 +8,10 @@ each stage's peak memory is its own), ship the best checkpoint to
 write ``results/tables/table{1_success,2_geodesic,3_cost}.{md,csv}`` from every task
 evaluated so far, beside the paper's numbers.
 
+``--user-mesh FILE`` evaluates the task's stages (shipped, or trained as above) with the
+mesh as the target object instead, on the preset's settings and seeds, under
+``results/user_mesh/<file name>/``; the tables stay as they are.
+
 ``--policy pointnet2`` does the same for the non-equivariant baseline with the recipes of
 the preset's ``baselines`` section, on the same demos and test seeds; its checkpoints,
 evaluations and figures go under ``results/baselines/pointnet2/``, and its rows join the
@@ -157,7 +161,15 @@ def shipped_checkpoint(task: str, stage: str, results: Path = RESULTS) -> Path:
     return results / "checkpoints" / task / f"{stage}.ckpt"
 
 
-TRAINING_STATE = ("optimizer_states", "lr_schedulers", "loops", "callbacks")
+# What only resuming needs: the weight average's own copy of the last step's weights too.
+TRAINING_STATE = (
+    "optimizer_states",
+    "lr_schedulers",
+    "loops",
+    "callbacks",
+    "current_model_state",
+    "averaging_state",
+)
 
 
 def ship(checkpoint: Path, target: Path) -> None:
@@ -293,6 +305,27 @@ def evaluate_network_alone(
         refine=(),
         in_hand=a.in_hand,
         modes=a.modes,
+    )
+
+
+def evaluate_user_mesh(
+    preset: TaskPreset, mesh: Path, results: Path, episodes: int | None = None
+) -> dict:
+    """The preset's evaluation of its shipped stages (in the policy's ``results``) with
+    ``mesh`` as the target object, under ``results/user_mesh/<mesh name>/``, each stage as
+    its checkpoint records."""
+    from riemann.rollout import evaluate_in_physics
+
+    out = results / "user_mesh" / mesh.stem
+    return evaluate_in_physics(
+        preset.task,
+        {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes},
+        preset.settings,
+        episodes or preset.episodes,
+        preset.seed,
+        out=out / "eval" / preset.task,
+        figures=out / "figures" / preset.task,
+        env_options={"user_mesh": str(mesh)},
     )
 
 
@@ -509,6 +542,13 @@ def main(argv: list[str] | None = None) -> int:
         "--tables-only", action="store_true", help="rewrite results/tables/ from results/eval/"
     )
     ap.add_argument(
+        "--user-mesh",
+        type=Path,
+        metavar="FILE",
+        help="evaluate with this mesh as the target object (metres, the task's object frame: "
+        "riemann.assets), under results/user_mesh/; the tables stay",
+    )
+    ap.add_argument(
         "--fit-arg",
         action="append",
         default=[],
@@ -523,13 +563,30 @@ def main(argv: list[str] | None = None) -> int:
             retrain_stages(preset, args.retrain)
         except ValueError as e:
             ap.error(str(e))
+    if args.user_mesh is not None and not args.user_mesh.is_file():
+        ap.error(f"--user-mesh: {args.user_mesh}: no such file")
+    results = policy_results(args.results, args.policy)
+    work = args.work if args.policy == POLICY else args.work / "baselines" / args.policy
+    if args.user_mesh is not None:
+        from riemann.rollout import report_rows
+
+        for preset in presets:
+            for stage in preset.recipes:  # shipped, or trained now
+                retrain = stage in retrain_stages(preset, args.retrain)
+                train_stage(preset, stage, args.data, work, results, retrain, tuple(args.fit_arg))
+            try:
+                report = evaluate_user_mesh(preset, args.user_mesh, results, args.episodes)
+            except ValueError as e:  # the expert cannot use the mesh (MeshFileError)
+                ap.error(str(e))
+            print(markdown_table(*report_rows(report)))
+        return 0
     for preset in presets:
         t0 = time.perf_counter()
         reproduce_task(
             preset,
             args.data,
-            args.work if args.policy == POLICY else args.work / "baselines" / args.policy,
-            policy_results(args.results, args.policy),
+            work,
+            results,
             args.retrain,
             args.episodes,
             tuple(args.fit_arg),

@@ -3,6 +3,8 @@ tested in test_fit.py and test_rollout.py)."""
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -21,7 +23,7 @@ from riemann.reproduce import (
 )
 from riemann.rollout import aggregate, report_rows
 from riemann.runs import FitRun
-from riemann.sim import STAGES, TASKS
+from riemann.sim import SETTINGS, STAGES, TASKS
 
 
 @pytest.mark.parametrize("policy", ["riemann", "pointnet2"])
@@ -241,3 +243,54 @@ def test_retraining_a_shipped_stage_starts_afresh_and_the_others_stay_shipped(
         reproduce.train_stage(preset, stage, tmp_path / "data", work, results, stage == "place")
     assert fits == ["pick", "place", "place"]
     assert (work / preset.task / "pick" / "checkpoints" / "last.ckpt").exists()
+
+
+def _shipped_mug_results(tmp_path: Path) -> Path:
+    """A results folder holding the shipped mug_on_rack stages (copies)."""
+    results = tmp_path / "results"
+    for stage in STAGES["mug_on_rack"]:
+        source = shipped_checkpoint("mug_on_rack", stage)
+        target = shipped_checkpoint("mug_on_rack", stage, results)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        for suffix in (".ckpt", ".json"):
+            shutil.copy(source.with_suffix(suffix), target.with_suffix(suffix))
+    return results
+
+
+def test_reproduce_refuses_a_users_mesh_the_expert_cannot_use(tmp_path, capsys):
+    import trimesh
+
+    from riemann.reproduce import main
+
+    results = _shipped_mug_results(tmp_path)
+    args = ["--task", "mug_on_rack", "--results", str(results), "--episodes", "1"]
+    box = tmp_path / "box.obj"  # mug-sized, but solid: no handle hole
+    trimesh.creation.box(extents=(0.1, 0.1, 0.12)).export(box)
+    for mesh, why in (
+        (box, "box.obj: mug: no handle hole found"),
+        (tmp_path / "no.obj", "no such file"),
+    ):
+        with pytest.raises(SystemExit) as stop:
+            main([*args, "--user-mesh", str(mesh)])
+        assert stop.value.code == 2 and why in capsys.readouterr().err
+    assert not (results / "user_mesh" / "box").exists()
+
+
+@pytest.mark.slow
+def test_reproduce_evaluates_a_users_mesh_apart_from_the_tables(tmp_path):
+    """Minutes: one episode of each setting with the shipped stages."""
+    from riemann.assets.mug import TRAIN_MUGS, mug_parts
+    from riemann.assets.parts import write_parts_obj
+    from riemann.reproduce import main
+
+    results = _shipped_mug_results(tmp_path)
+    mug = tmp_path / "my_mug.obj"
+    write_parts_obj(mug_parts(TRAIN_MUGS["blue"]), str(mug))
+    args = ["--task", "mug_on_rack", "--results", str(results), "--episodes", "1"]
+    assert main([*args, "--user-mesh", str(mug)]) == 0
+    report = json.loads(
+        (results / "user_mesh" / "my_mug" / "eval" / "mug_on_rack" / "evaluation.json").read_text()
+    )
+    assert report["env_options"] == {"user_mesh": str(mug)}
+    assert all(report["settings"][s]["episodes"] == 1 for s in SETTINGS)
+    assert not (results / "tables").exists() and not (results / "eval").exists()

@@ -13,6 +13,7 @@ model:
   lr_step_epochs: 250
   position_warmup_epochs: 0
   roi_jitter: 0.0  # RiEMann's teacher forcing: no ROI here
+  pool_jitter: 0.0
   loss:
     axis_weight: 0.1
     heatmap_weight: 0.05
@@ -25,3 +26,6 @@ trainer:
 data:
   batch_size: 4
   pose_augmentation: {max_angle_deg: 180.0, max_shift: 0.1}
+  # not grasp.yaml's (riemann.fit's default) target augmentations: the paper's baseline
+  color_augmentation: {target_hue: 0.0}
+  target_motion: null

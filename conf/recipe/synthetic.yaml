@@ -1,5 +1,6 @@
 # The synthetic mug-rim fixture's recipe (riemann.data.synthetic): the CPU preset on 12
-# generated episodes. A riemann.fit config over conf/fit.yaml: the fast tests and the
+# generated episodes. A riemann.fit config over conf/fit.yaml and conf/recipe/grasp.yaml
+# (the defaults; their target augmentations reset: the fixture has no target mask): the fast tests and the
 # synthetic learning test (tests/test_learning.py) train with it.
 model:
   model_config: conf/model/cpu.yaml
@@ -14,7 +15,10 @@ model:
   # a dense heat map that rewards the target and not the ROI's centre; psi2 gets a term on
   # every pooled point. Each moved the synthetic test (results/learning/README.md).
   roi_jitter: 0.015
-  loss: {axis_weight: 0.1, translation_heatmap_weight: 0.01, axis_field_weight: 1.0}
+  loss: {axis_weight: 0.1, heatmap_weight: 0.0, translation_heatmap_weight: 0.01, axis_field_weight: 1.0}
+  pool_jitter: 0.0
+trainer:
+  max_epochs: 60
 data:
   root: data
   task: synthetic_mug
@@ -27,3 +31,6 @@ data:
   val_fraction: 0.2
   batch_size: 1
   augment: true
+  # grasp.yaml's (riemann.fit's default) need the renderer's target mask
+  color_augmentation: {target_hue: 0.0}
+  target_motion: null
