@@ -125,30 +125,6 @@ def test_target_motion_turns_the_target_its_pose_and_direction_by_one_motion_and
         assert xyz[mask, 2].min() == pytest.approx(before.xyz[mask, 2].min(), abs=1e-5)
 
 
-def test_an_orbiting_target_is_set_down_on_the_table_it_then_stands_over():
-    """Carried about the table's centre onto a part of the ring 10 cm higher or lower, the
-    object stands on that part, at the radius it had; its motion is the one returned."""
-    rng = np.random.default_rng(0)
-    r, a = np.sqrt(rng.uniform(0.25**2, 0.75**2, 6000)), rng.uniform(-np.pi, np.pi, 6000)
-    table = np.column_stack([r * np.cos(a), r * np.sin(a), np.where(a > 0, 0.0, 0.1)])
-    thing = rng.uniform([0.45, 0.25, 0.0], [0.55, 0.35, 0.08], size=(400, 3))
-    xyz = np.concatenate([table, thing])
-    mask = np.arange(len(xyz)) >= len(table)
-    motion = TargetMotion(probability=1.0, orbit=True)
-    heights = set()
-    for _ in range(20):
-        out, g = motion(xyz, mask, rng)
-        np.testing.assert_allclose(out[mask], xyz[mask] @ g[:3, :3].T + g[:3, 3], atol=1e-12)
-        np.testing.assert_array_equal(out[~mask], table)
-        centre = out[mask].mean(0)
-        assert np.hypot(*centre[:2]) == pytest.approx(np.hypot(*thing.mean(0)[:2]), abs=1e-9)
-        under = table[np.linalg.norm(table[:, :2] - centre[:2], axis=1) < 0.04, 2]
-        if np.ptp(under) == 0:  # not over the step between two parts
-            assert out[mask, 2].min() == pytest.approx(under[0], abs=1e-9)
-            heights.add(float(under[0]))
-    assert heights == {0.0, 0.1}, "it went to both parts of the ring"
-
-
 def test_target_motion_refuses_a_probability_out_of_range():
     with pytest.raises(ValueError, match="probability must be in"):
         TargetMotion(probability=0.0)

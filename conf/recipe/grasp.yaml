@@ -24,6 +24,9 @@ model:
   pool_jitter: 0.02
   # a dense heat map on phi and on psi1, and psi2's axes on every pooled point
   loss: {axis_weight: 0.1, heatmap_weight: 0.01, translation_heatmap_weight: 0.01, axis_field_weight: 1.0}
+  # the weights validated and shipped: their moving average over ~10 epochs, not the last
+  # step's (two trainings of the same recipe differed by 4 of 10 new mugs)
+  ema_decay: 0.99
 trainer:
   max_epochs: 120
 data:

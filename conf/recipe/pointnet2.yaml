@@ -14,6 +14,7 @@ model:
   position_warmup_epochs: 0
   roi_jitter: 0.0  # RiEMann's teacher forcing: no ROI here
   pool_jitter: 0.0
+  ema_decay: null
   loss:
     axis_weight: 0.1
     heatmap_weight: 0.05

@@ -1,7 +1,7 @@
 # The synthetic mug-rim fixture's recipe (riemann.data.synthetic): the CPU preset on 12
-# generated episodes. A riemann.fit config over conf/fit.yaml and conf/recipe/grasp.yaml
-# (the defaults; their target augmentations reset: the fixture has no target mask): the fast tests and the
-# synthetic learning test (tests/test_learning.py) train with it.
+# generated episodes, over conf/fit.yaml and conf/recipe/grasp.yaml (riemann.fit's
+# defaults; their target augmentations reset: the fixture has no target mask). The fast
+# tests and the synthetic learning test (tests/test_learning.py) train with it.
 model:
   model_config: conf/model/cpu.yaml
   model_overrides: null
@@ -17,6 +17,7 @@ model:
   roi_jitter: 0.015
   loss: {axis_weight: 0.1, heatmap_weight: 0.0, translation_heatmap_weight: 0.01, axis_field_weight: 1.0}
   pool_jitter: 0.0
+  ema_decay: null
 trainer:
   max_epochs: 60
 data:

@@ -117,21 +117,9 @@ class TargetMotion:
     SO(3). Needs demos with a ``target_mask`` and a stage whose target moves with the
     object (pick, grasp, turn: its direction turns too). Heights are along the cloud's z
     axis (the world frame of :mod:`riemann.sim`).
-
-    With ``orbit``, the turned object is also carried about the vertical axis through the
-    cloud's origin (the centre of :mod:`riemann.sim`'s ring table, where the robot stands)
-    by a uniform angle, and set down on the surface it then stands over: the lowest
-    other points within ``SUPPORT_RADIUS`` of its centre, as the cameras saw them. In NP
-    the object stands anywhere on the table, next to other parts of the scene than in
-    the demos (the robot, the receiver, another of the table's heights); without a
-    surface under it (no points there), the object stays where it was turned.
     """
 
     probability: float = 0.5
-    orbit: bool = False
-
-    SUPPORT_RADIUS = 0.04  # m, in the horizontal plane
-    SUPPORT_BAND = 0.02  # m above the lowest of those points that still count as the surface
 
     def __post_init__(self) -> None:
         if not 0 < self.probability <= 1:
@@ -149,25 +137,10 @@ class TargetMotion:
         g = np.eye(4)
         g[:3, :3] = Rotation.random(random_state=rng).as_matrix()
         g[:3, 3] = centre - g[:3, :3] @ centre
-        floor = target[:, 2].min()
-        if self.orbit:
-            turn = np.eye(4)
-            turn[:3, :3] = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)).as_matrix()
-            support = self._support(xyz[~mask], turn[:3, :3] @ centre)
-            if support is not None:
-                g, floor = turn @ g, support
-        moved = target @ g[:3, :3].T + g[:3, 3]
-        g[2, 3] += floor - moved[:, 2].min()
+        g[2, 3] += target[:, 2].min() - (target @ g[:3, :3].T + g[:3, 3])[:, 2].min()
         out = xyz.copy()
         out[mask] = target @ g[:3, :3].T + g[:3, 3]
         return out, g
-
-    def _support(self, scene: np.ndarray, at: np.ndarray) -> float | None:
-        """The height of the surface the scene's points show under ``at``, if any."""
-        below = scene[np.linalg.norm(scene[:, :2] - at[:2], axis=1) < self.SUPPORT_RADIUS, 2]
-        if not len(below):
-            return None
-        return float(np.median(below[below <= below.min() + self.SUPPORT_BAND]))
 
 
 @dataclass(frozen=True)
