@@ -251,8 +251,6 @@ def reproduce_task(
 ) -> dict:
     """Demos, training of every stage, evaluation in physics: one task's rows. The stages
     ``retrain`` names (:func:`retrain_stages`) are trained afresh even if shipped."""
-    from riemann.rollout import evaluate_in_physics
-
     retrain = retrain_stages(preset, retrain)
     training = {
         s: train_stage(preset, s, data, work, results, s in retrain, fit_args)
@@ -261,15 +259,7 @@ def reproduce_task(
     checkpoints = {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes}
     for stage, path in checkpoints.items():
         record_settings(path, preset.prediction(stage))
-    report = evaluate_in_physics(  # each stage as its checkpoint now records
-        preset.task,
-        checkpoints,
-        preset.settings,
-        episodes or preset.episodes,
-        preset.seed,
-        out=results / "eval" / preset.task,
-        figures=results / "figures" / preset.task,
-    )
+    report = _evaluate(preset, checkpoints, results, episodes)  # as each checkpoint records
     report["training"] = training
     if preset.policy == POLICY:
         evaluate_network_alone(preset, checkpoints, report, results, episodes)
@@ -285,26 +275,41 @@ def evaluate_network_alone(
 ) -> dict:
     """RiEMann's second row: the shipped stages read once, unrefined, on the same episodes.
     Where the shipped configuration is that already (the faucet's), its report is the row."""
-    from riemann.rollout import evaluate_in_physics
-
     out = policy_results(results, NETWORK_ALONE)
     settings = {s: preset.prediction(s) for s in checkpoints}
     if all(not p.refine and p.turns == 1 and p.modes == 1 for p in settings.values()):
         write_json(out / "eval" / preset.task / "evaluation.json", shipped)
         return shipped
     a = NETWORK_ALONE_SETTINGS
+    return _evaluate(
+        preset,
+        checkpoints,
+        out,
+        episodes,
+        turns=a.turns,
+        refine=(),
+        in_hand=a.in_hand,
+        modes=a.modes,
+    )
+
+
+def _evaluate(
+    preset: TaskPreset, checkpoints: dict[str, Path], root: Path, episodes: int | None, **options
+) -> dict:
+    """The preset's physics evaluation of ``checkpoints``, its report and figures under
+    ``root``; ``options`` go to :func:`riemann.rollout.evaluate_in_physics` (settings that
+    override the checkpoints', the scene's ``env_options``)."""
+    from riemann.rollout import evaluate_in_physics
+
     return evaluate_in_physics(
         preset.task,
         checkpoints,
         preset.settings,
         episodes or preset.episodes,
         preset.seed,
-        out=out / "eval" / preset.task,
-        figures=out / "figures" / preset.task,
-        turns=a.turns,
-        refine=(),
-        in_hand=a.in_hand,
-        modes=a.modes,
+        out=root / "eval" / preset.task,
+        figures=root / "figures" / preset.task,
+        **options,
     )
 
 
@@ -314,19 +319,9 @@ def evaluate_user_mesh(
     """The preset's evaluation of its shipped stages (in the policy's ``results``) with
     ``mesh`` as the target object, under ``results/user_mesh/<mesh name>/``, each stage as
     its checkpoint records."""
-    from riemann.rollout import evaluate_in_physics
-
-    out = results / "user_mesh" / mesh.stem
-    return evaluate_in_physics(
-        preset.task,
-        {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes},
-        preset.settings,
-        episodes or preset.episodes,
-        preset.seed,
-        out=out / "eval" / preset.task,
-        figures=out / "figures" / preset.task,
-        env_options={"user_mesh": str(mesh)},
-    )
+    checkpoints = {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes}
+    root = results / "user_mesh" / mesh.stem
+    return _evaluate(preset, checkpoints, root, episodes, env_options={"user_mesh": str(mesh)})
 
 
 def _load_reports(results: Path) -> dict[tuple[str, str], dict]:
