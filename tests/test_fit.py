@@ -158,11 +158,13 @@ def test_recipes_add_to_the_overrides_of_the_recipes_before_them(tmp_path, capsy
     with pytest.raises(SystemExit):
         main([*args, "--print_config"])
     printed = yaml.safe_load(capsys.readouterr().out)["model"]["model_overrides"]
-    assert printed == {
+    assert printed == {  # over the defaults' (conf/recipe/grasp.yaml's)
+        "anchor": True,
+        "preprocess": {"voxel_size": None, "spacing": 0.0172, "max_points": None},
         "r1": 0.1,
         "r2": 0.02,
         "direction": True,
-        "saliency": {"layers": 3, "radius": 0.06},
+        "saliency": {"layers": 3, "radius": 0.06, "max_neighbors": 32},
     }
     cleared = ["--config", str(first), "--model.model_overrides=null", "--config", str(second)]
     assert compose_model_overrides(cleared) == {"direction": True, "saliency": {"layers": 3}}

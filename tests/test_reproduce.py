@@ -51,16 +51,16 @@ def test_a_baseline_writes_under_its_own_results_folder():
     assert policy_results(Path("results"), NETWORK_ALONE) == Path("results/network_alone")
 
 
-def test_presets_name_a_kind_of_recipe_and_record_each_stages_prediction():
-    """Three recipe kinds for six stages: a place and a turn are what they change over
-    the grasp; the mug's pick reads phi's modes, the faucet refines no stage."""
-    mug, faucet = TaskPreset.load("mug_on_rack"), TaskPreset.load("turn_faucet")
-    assert [p.name for p in mug.recipes["pick"]] == ["grasp.yaml"]
-    assert [p.name for p in mug.recipes["place"]] == ["grasp.yaml", "place.yaml"]
-    assert [p.name for p in faucet.recipes["turn"]] == ["grasp.yaml", "turn.yaml"]
-    kinds = {p.name for t in TASKS for r in TaskPreset.load(t).recipes.values() for p in r}
-    assert kinds == {"grasp.yaml", "place.yaml", "turn.yaml"}
-    assert not any(faucet.prediction(s).refine for s in STAGES["turn_faucet"])
+def test_a_stage_names_a_kind_of_recipe_or_its_files():
+    """Three kinds for six stages: a place and a turn are what they change over the grasp."""
+    from riemann.reproduce import _recipe_paths
+
+    assert [p.name for p in _recipe_paths("grasp")] == ["grasp.yaml"]
+    assert [p.name for p in _recipe_paths("place")] == ["grasp.yaml", "place.yaml"]
+    assert [p.name for p in _recipe_paths("turn")] == ["grasp.yaml", "turn.yaml"]
+    assert all(p.is_file() for k in ("grasp", "place", "turn") for p in _recipe_paths(k))
+    stack = _recipe_paths(["conf/recipe/sim_pick.yaml", "conf/recipe/sim_anchor.yaml"])
+    assert [p.name for p in stack] == ["sim_pick.yaml", "sim_anchor.yaml"]
 
 
 def test_the_network_alone_row_follows_riemanns_and_costs_from_its_checkpoints(tmp_path):

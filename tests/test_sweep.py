@@ -95,6 +95,7 @@ def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path):
 
 def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrides():
     from riemann.fit import compose_model_overrides
+    from riemann.reproduce import TaskPreset
 
     sys.path.insert(0, str(ROOT / "sweeps"))
     import radius_ablation
@@ -108,9 +109,10 @@ def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrid
     assert set(stages) == {"pick", "place"}
     place = stages["place"]
     configs = [place[i + 1] for i, arg in enumerate(place) if arg == "--config"]
-    assert [Path(c).name for c in configs] == ["grasp.yaml", "place.yaml"]
+    preset = TaskPreset.load("mug_on_rack")
+    assert [Path(c).name for c in configs] == [p.name for p in preset.recipes["place"]]
     overrides = compose_model_overrides(place)  # as riemann.fit resolves them
-    # The recipes' own (grasp.yaml's anchor, then place.yaml's phi of 4 layers of 10 cm).
+    # The recipes' own (the anchor, and the place's phi of 4 layers of 10 cm).
     assert overrides["anchor"] is True and overrides["saliency"]["layers"] == 4
     assert (overrides["r1"], overrides["r2"]) == (0.12, 0.02), "and the cell's"
 

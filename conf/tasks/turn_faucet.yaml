@@ -1,7 +1,12 @@
 # python -m riemann.reproduce --task turn_faucet: demos, one policy per stage, physics evaluation.
 task: turn_faucet
 demos: {setting: T, episodes: 10}  # training seeds 0-9; the recipes validate on seeds 10-14
-stages: {grasp: grasp, turn: turn}  # kinds of recipe (conf/recipe/; turn: grasp + turn)
+# The shipped checkpoints were trained by the stacks below. A stage names its kind instead
+# (grasp, place, turn: conf/recipe/, docs/recipes.md) once it is retrained and shipped
+# with it, the tables with it (issue 39).
+stages:  # riemann.fit recipes per stage, applied in order, each stack from sim_pick.yaml
+  grasp: [conf/recipe/sim_pick.yaml, conf/recipe/sim_anchor.yaml]  # the push pose lies beside the lever, off the cloud
+  turn: [conf/recipe/sim_pick.yaml, conf/recipe/sim_turn.yaml, conf/recipe/turn_phi.yaml]  # the direction, re-predicted every control step
 evaluation:
   settings: [T, NI, NP, DO, ALL]
   episodes: 20
