@@ -566,9 +566,10 @@ def main(argv: list[str] | None = None) -> int:
         from riemann.rollout import report_rows
 
         for preset in presets:
+            retrain = retrain_stages(preset, args.retrain)
             for stage in preset.recipes:  # shipped, or trained now
-                retrain = stage in retrain_stages(preset, args.retrain)
-                train_stage(preset, stage, args.data, work, results, retrain, tuple(args.fit_arg))
+                fit = tuple(args.fit_arg)
+                train_stage(preset, stage, args.data, work, results, stage in retrain, fit)
             try:
                 report = evaluate_user_mesh(preset, args.user_mesh, results, args.episodes)
             except ValueError as e:  # the expert cannot use the mesh (MeshFileError)
