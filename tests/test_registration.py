@@ -334,6 +334,23 @@ def test_a_held_object_that_turned_in_the_hand_moves_the_place_with_it(held):
     assert not far.accepted and np.array_equal(far.pose, place)
 
 
+def test_a_hold_turned_far_about_the_approach_axis_is_found(held):
+    """refine_hold: an object grasped 120 degrees along from the demos' hold about the
+    hand's approach axis (another point of a round rim) is found by the turned starts,
+    where ICP from the demos' hold stays near it."""
+    rng = np.random.default_rng(11)
+    slip = DEMO_SLIP @ slip_of([0.0, 0.0, np.radians(120.0)], [0.0, 0.0, 0.0])
+    cloud, tcp = held_scene(rng, slip, yaw=2.5)
+    place = np.eye(4)
+    place[:3, 3] = [0.3, -0.2, 0.6]
+    expected = place @ np.linalg.inv(DEMO_SLIP) @ slip
+    moved = in_hand(place, held, cloud, tcp)
+    assert moved.accepted and moved.angle_deg > 100.0
+    assert geodesic_distance(moved.pose, expected) < 0.02
+    alone = held.refine(cloud, tcp, max_angle_deg=180.0).pose  # ICP from the demos' hold
+    assert geodesic_distance(place @ np.linalg.inv(alone) @ tcp, expected) > 0.5
+
+
 def test_a_place_network_is_corrected_by_its_held_template_when_refined(held):
     """predict given the hand (pose and points) moves a holding stage's pose by its held
     template, on the scene without the hand's points, and NetworkPolicy gives it the

@@ -63,12 +63,17 @@ MIN_FITNESS = 0.5  # share of the observed points with a template point within r
 MAX_ANGLE_DEG = 40.0
 MAX_DISTANCE = 0.03
 HELD_MAX_ANGLE_DEG = 60.0  # an object turns further in the hand than a network errs
+HOLD_TURN_DEG = 30.0  # the turned holds tried about the hand's approach axis
+HOLD_MARGIN = 0.01  # share of the points a turned hold must fit more of than the demos'
+HOLD_COARSE_VOXEL = 0.008  # metres: the grid the turned holds are first registered on
+HOLD_COARSE_ITERATIONS = 15
 CHECKPOINT_KEY = "registration_template"
+# 4: the hold is searched among turns about the hand's approach axis (refine_hold);
 # 3: a stage that starts with the object in the hand takes the registered depth too
 # (ScenePolicy.predict); 2: several turns' poses are each refined and the best-fitting
 # reading kept (refine_turns); 1 refined the turns' average. Evaluation logs of another
 # version do not resume.
-VERSION = 3
+VERSION = 4
 HELD_KEY = "held_template"
 
 
@@ -164,28 +169,95 @@ class RegistrationTemplate:
         the prediction itself when the correction is not trusted, and with ``keep_depth``
         the network's depth along the approach (see the module)."""
         pose = np.asarray(pose, dtype=np.float64)
+        source = self._observed(xyz, pose)
+        if source is None:
+            return Refinement(pose, 0.0, 0.0, 0.0, False)
+        delta, fitness = self._register(source, np.eye(4))
+        return self._corrected(pose, delta, fitness, max_angle_deg, MAX_DISTANCE, keep_depth)
+
+    def refine_hold(self, xyz: np.ndarray, tcp: np.ndarray) -> Refinement:
+        """Where the hand at ``tcp`` would be if it held the object (this held template)
+        as the demonstrations did: registered from their hold, and from that hold turned
+        about the hand's approach axis (:data:`HOLD_TURN_DEG` apart), the turned one kept
+        where it fits :data:`HOLD_MARGIN` more of the observed points.
+
+        A parallel-jaw grasp on a round rim can close anywhere along it: after a pick
+        that read a tipped mug's handle on the wrong side, the mug hung 44-132 degrees
+        about the approach axis from the demos' hold, where ICP from their hold stays
+        with the body, which fits either way (20 NP places on development seeds: 9 such
+        holds, 5 found by the turned starts, none of the others moved)."""
+        tcp = np.asarray(tcp, dtype=np.float64)
+        source = self._observed(xyz, tcp)
+        if source is None:
+            return Refinement(tcp, 0.0, 0.0, 0.0, False)
+        delta, fitness = self._register(source, np.eye(4))
+        turned, turned_fitness = self._turned_hold(source)
+        if turned_fitness >= fitness + HOLD_MARGIN:  # any angle; the object stays in reach
+            return self._corrected(tcp, turned, turned_fitness, 180.0, self.radius, True)
+        return self._corrected(tcp, delta, fitness, HELD_MAX_ANGLE_DEG, MAX_DISTANCE, True)
+
+    def _observed(self, xyz: np.ndarray, pose: np.ndarray) -> o3d.geometry.PointCloud | None:
+        """The scene near ``pose`` in its frame (:func:`local_points`), None if too few."""
         observed = local_points(xyz, pose, self.centre, self.radius)
         if len(observed) < 10 or len(self.points) < 10:
-            return Refinement(pose, 0.0, 0.0, 0.0, False)
-        source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(observed))
-        delta, fitness = np.eye(4), 0.0
+            return None
+        return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(observed))
+
+    def _register(
+        self,
+        source: o3d.geometry.PointCloud,
+        start: np.ndarray,
+        schedule: Sequence[float] = SCHEDULE,
+        iterations: int = 50,
+    ) -> tuple[np.ndarray, float]:
+        """Point-to-plane ICP of ``source`` onto the template from ``start``, through the
+        correspondence distances of ``schedule``: the transform and its fitness."""
+        delta, fitness = start, 0.0
         reg = o3d.pipelines.registration
-        for distance in SCHEDULE:
+        for distance in schedule:
             result = reg.registration_icp(
                 source,
                 self.target(),
                 distance,
                 delta,
                 reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=distance)),
-                reg.ICPConvergenceCriteria(max_iteration=50),
+                reg.ICPConvergenceCriteria(max_iteration=iterations),
             )
             delta, fitness = np.asarray(result.transformation), float(result.fitness)
-        # delta maps the observed points (predicted frame) onto the template (true frame):
-        # the true frame is the predicted one moved by delta's inverse.
+        return delta, fitness
+
+    def _turned_hold(self, source: o3d.geometry.PointCloud) -> tuple[np.ndarray, float]:
+        """The best of the holds turned about the approach axis (through the template's
+        centroid): each start registered coarsely on a coarser grid, the best-fitting
+        one then in full."""
+        coarse = source.voxel_down_sample(HOLD_COARSE_VOXEL)
+        centroid = self.points.mean(0)
+        best, best_fitness = np.eye(4), -1.0
+        for angle in np.arange(HOLD_TURN_DEG, 360.0 - 1e-6, HOLD_TURN_DEG):
+            start = np.eye(4)
+            start[:3, :3] = Rotation.from_euler("z", angle, degrees=True).as_matrix()
+            start[:3, 3] = centroid - start[:3, :3] @ centroid
+            delta, fitness = self._register(coarse, start, SCHEDULE[:2], HOLD_COARSE_ITERATIONS)
+            if fitness > best_fitness:
+                best, best_fitness = delta, fitness
+        return self._register(source, best)
+
+    def _corrected(
+        self,
+        pose: np.ndarray,
+        delta: np.ndarray,
+        fitness: float,
+        max_angle_deg: float,
+        max_distance: float,
+        keep_depth: bool,
+    ) -> Refinement:
+        """``pose`` moved by the registration ``delta`` (observed points in the predicted
+        frame onto the template), where it fits enough and moves no further than given."""
+        # the true frame is the predicted one moved by delta's inverse
         correction = np.linalg.inv(delta)
         angle = float(np.degrees(Rotation.from_matrix(correction[:3, :3]).magnitude()))
         distance = float(np.linalg.norm((pose @ correction)[:3, 3] - pose[:3, 3]))
-        accepted = fitness >= MIN_FITNESS and angle <= max_angle_deg and distance <= MAX_DISTANCE
+        accepted = fitness >= MIN_FITNESS and angle <= max_angle_deg and distance <= max_distance
         if not accepted:
             return Refinement(pose, fitness, angle, distance, False)
         refined = pose @ correction
@@ -288,7 +360,7 @@ def in_hand(
     already include their usual slip (a mug's D_geo 0.02 in T), which a correction for the
     whole slip from the grasp counted twice (mug T place D_geo median 0.019 -> 0.030).
     """
-    found = held.refine(xyz, tcp, HELD_MAX_ANGLE_DEG)
+    found = held.refine_hold(xyz, tcp)
     moved = pose @ np.linalg.inv(found.pose) @ tcp if found.accepted else pose
     return Refinement(moved, found.fitness, found.angle_deg, found.distance, found.accepted)
 
