@@ -8,6 +8,7 @@ writes them to ``results/bench/parity_check.txt``.
 
 from __future__ import annotations
 
+import argparse
 import time
 from pathlib import Path
 
@@ -56,7 +57,12 @@ def train_and_test(name: str, steps: int = 300) -> str:
     )
 
 
-def main(out: Path = Path("results/bench/parity_check.txt")) -> None:
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(
+        prog="python -m riemann.bench.parity", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--out", type=Path, default=Path("results/bench/parity_check.txt"))
+    out = ap.parse_args(argv).out
     torch.set_num_threads(1)
     lines = ["# python -m riemann.bench.parity  (1 thread)"]
     for name in ("tp", "so2"):
