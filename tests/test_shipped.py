@@ -72,21 +72,17 @@ def test_a_shipped_checkpoint_acts_in_physics(tmp_path):
     assert pick["geodesic"]["mean"] < PICK_GEODESIC_LIMIT
 
 
-def run_public_api(
-    task: str, setting: str, seed: int, turns: int, refined: tuple[str, ...], held: bool
-) -> bool:
-    """One episode with nothing but RiEMannPolicy.load, riemann.sim.make and execute,
-    each stage's first prediction averaged over ``turns`` turns of the scene and refined
-    in the stages of ``refined``; with ``held``, given the hand's pose and points, so
-    that a stage that starts with the object in the hand is moved by how it sits there
-    against the demonstrations' hold."""
+def run_public_api(task: str, setting: str, seed: int) -> bool:
+    """One episode with nothing but RiEMannPolicy.load, riemann.sim.make and execute, each
+    prediction with the checkpoint's defaults (the settings its table row was made with)
+    and the hand's pose and points, which a robot knows."""
     policies = {s: RiEMannPolicy.load(shipped(task, s)) for s in STAGES[task]}
     env = make(task, setting, seed)
     for stage in env.stages:
-        policy, refine = policies[stage], stage in refined
+        policy = policies[stage]
         cloud = env.observe_labelled()
         hand = {"tcp_pose": env.tcp_pose(), "hand_mask": np.isin(cloud.ids, list(env.hand_ids()))}
-        out = policy.predict(cloud.xyz, cloud.rgb, turns, refine, **(hand if held else {}))
+        out = policy.predict(cloud.xyz, cloud.rgb, **hand)
         direction = out["direction"]
         if stage == "turn":
 
@@ -103,21 +99,9 @@ def run_public_api(
 def test_shipped_checkpoints_reproduce_their_table1_cell_on_unseen_seeds(task, tmp_path):
     table = json.loads((RESULTS / "eval" / task / "evaluation.json").read_text())["settings"]["T"]
     seeds = range(UNSEEN_SEED, UNSEEN_SEED + 20)
-    preset = TaskPreset.load(task)  # turns and refined stages as the table was made
-    refined = STAGES[task] if preset.refine is None else preset.refine
-    api = [run_public_api(task, "T", k, preset.turns, refined, preset.in_hand) for k in seeds]
+    api = [run_public_api(task, "T", k) for k in seeds]
     checkpoints = {s: shipped(task, s) for s in STAGES[task]}
-    evaluate_in_physics(
-        task,
-        checkpoints,
-        ["T"],
-        len(seeds),
-        seed=seeds[0],
-        out=tmp_path,
-        turns=preset.turns,
-        refine=preset.refine,
-        in_hand=preset.in_hand,
-    )
+    evaluate_in_physics(task, checkpoints, ["T"], len(seeds), seed=seeds[0], out=tmp_path)
     logged = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     evaluation = [e["success"] for e in sorted(logged, key=lambda e: e["seed"])]
     # The API and the evaluation are one policy in one deterministic simulator: the same
