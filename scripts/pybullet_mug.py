@@ -67,7 +67,7 @@ def handle_parts(handle: trimesh.Trimesh) -> list[trimesh.Trimesh]:
     overlap = 0.25 * (edges[1] - edges[0])
     return [
         trimesh.convex.convex_hull(v[(angle >= a - overlap) & (angle <= b + overlap)])
-        for a, b in zip(edges[:-1], edges[1:])
+        for a, b in zip(edges[:-1], edges[1:], strict=True)
     ]
 
 
