@@ -15,6 +15,7 @@ import contextlib
 import difflib
 import importlib
 import sys
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -86,24 +87,26 @@ def named(prog: str, module: str) -> Iterator[None]:
     """Run a module's parser under the name ``prog`` instead of ``python -m <module>``.
 
     The fronts name themselves (``prog="python -m riemann.evaluate"``), or take
-    ``sys.argv[0]`` where they do not; for the time of the call, both say ``prog``.
+    ``sys.argv[0]`` where they give no name; for the time of the call, both say ``prog``.
+    ``sys.argv`` itself stays the real command line: Lightning's DDP launcher starts the
+    other ranks by running it again.
     """
     own = f"python -m {module}"
     init = argparse.ArgumentParser.__init__
 
     def renamed(self: argparse.ArgumentParser, *args: object, **kwargs: object) -> None:
-        if kwargs.get("prog") == own:
+        if not args and kwargs.get("prog") in (None, own):
             kwargs["prog"] = prog
         init(self, *args, **kwargs)  # type: ignore[arg-type]
 
-    saved = sys.argv
-    sys.argv = [prog]  # LightningCLI warns when it gets both args and command-line words
     argparse.ArgumentParser.__init__ = renamed  # type: ignore[method-assign]
     try:
-        yield
+        with warnings.catch_warnings():
+            # riemann.fit passes its argv explicitly, as every front here is given it
+            warnings.filterwarnings("ignore", message="LightningCLI's args parameter")
+            yield
     finally:
         argparse.ArgumentParser.__init__ = init  # type: ignore[method-assign]
-        sys.argv = saved
 
 
 def run(name: str, argv: list[str]) -> int:

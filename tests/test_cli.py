@@ -80,7 +80,7 @@ def test_every_command_shows_its_own_help_under_its_name(name, capsys):
     usage = "usage: riemann [options] fit" if name == "fit" else f"usage: riemann {name} "
     assert out.startswith(usage), out[:200]
     assert "python -m riemann" not in out.splitlines()[0]
-    # the renaming lasts for the call only
+    # the renaming lasts for the call only, and the command line stays as it was
     assert sys.argv is argv and argparse.ArgumentParser.__init__ is init
 
 
@@ -94,6 +94,20 @@ def test_a_command_returns_its_exit_status(monkeypatch):
     monkeypatch.setitem(cli.COMMANDS, "fake", cli.Command("riemann_fake_front", "a stand-in"))
     assert cli.main(["fake"]) == 3
     assert cli.main(["fake", "--x"]) == 0
+
+
+def test_a_command_sees_the_real_command_line(monkeypatch):
+    """Lightning's DDP launcher starts the other ranks by running ``sys.argv`` again."""
+    import types
+
+    seen = []
+    fake = types.ModuleType("riemann_fake_front")
+    fake.main = lambda argv: seen.append(list(sys.argv))
+    monkeypatch.setitem(sys.modules, "riemann_fake_front", fake)
+    monkeypatch.setitem(cli.COMMANDS, "fake", cli.Command("riemann_fake_front", "a stand-in"))
+    monkeypatch.setattr(sys, "argv", ["/venv/bin/riemann", "fake", "--trainer.devices", "2"])
+    assert cli.main() == 0
+    assert seen == [["/venv/bin/riemann", "fake", "--trainer.devices", "2"]]
 
 
 def fronts() -> set[str]:
