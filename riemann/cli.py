@@ -1,11 +1,12 @@
 """``riemann COMMAND ...``: one entry point for the project's command-line fronts.
 
-Fourteen modules have their own command line (``python -m riemann.fit``, ``python -m
-riemann.bench.rigid``, ...) at three depths of the package; a user should not need to know
-where each one lives. Each command here is that module's own ``main(argv)`` and parser, run
-unchanged, so ``python -m riemann.X`` keeps working and there is one parser per command to
-maintain. The table below is the only place that lists them. A command's module is imported
-only when the command runs: ``riemann --help`` must not pay for torch, Lightning or SAPIEN.
+The project's modules with a command line of their own (``python -m riemann.fit``,
+``python -m riemann.bench.rigid``, ...) sit at three depths of the package; a user should not
+need to know where each one lives. Each command here is that module's own ``main(argv)`` and
+parser, run unchanged, so ``python -m riemann.X`` keeps working and there is one parser per
+command to maintain. The table below is the only place that lists them. A command's module
+is imported only when the command runs: ``riemann --help`` must not pay for torch,
+Lightning or SAPIEN.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import contextlib
 import difflib
 import importlib
 import sys
+import textwrap
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -73,13 +75,21 @@ def usage() -> str:
         "",
         "RiEMann: SE(3)-equivariant robot manipulation from scene point clouds.",
         "Each command is a module's own command line: `riemann COMMAND --help` shows its",
-        "options, and `python -m MODULE` runs the same.",
+        "options.",
         "",
         "commands:",
     ]
     for name, command in COMMANDS.items():
         lines.append(f"  {name:<{width}}  {command.summary}")
-    return "\n".join(lines) + "\n"
+    # the modules not named riemann.COMMAND, each kept on one line with its command
+    other = [f"{n}\xa0({c.module})" for n, c in COMMANDS.items() if c.module != f"riemann.{n}"]
+    modules = f"`python -m riemann.COMMAND` runs the same, except {', '.join(other)}."
+    return (
+        "\n".join([*lines, "", *textwrap.wrap(modules, 88, break_on_hyphens=False)]).replace(
+            "\xa0", " "
+        )
+        + "\n"
+    )
 
 
 @contextlib.contextmanager
