@@ -28,13 +28,16 @@ from pathlib import Path
 
 import numpy as np
 from fastapi import FastAPI, HTTPException
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 MAX_POINTS = 500_000
 
 
 class Cloud(BaseModel):
-    """The request body: one scene cloud."""
+    """The request body: one scene cloud. An unknown field is refused (422, naming it):
+    a misspelt ``tcp_pose`` would otherwise give an uncorrected place."""
+
+    model_config = ConfigDict(extra="forbid")
 
     xyz: list[list[float]] = Field(description="(N, 3) points, world frame, metres")
     rgb: list[list[float]] | None = Field(None, description="(N, 3) colours, [0, 1] or 0-255")

@@ -101,6 +101,18 @@ def test_bad_clouds_get_clear_errors(policy, mutate, message):
         policy([torch.as_tensor(xyz)], [torch.as_tensor(rgb)])
 
 
+def test_a_cloud_emptied_by_a_pre_processing_step_names_the_step(policy):
+    """3000 points far outside the workspace are not "an empty cloud", nor 3000 copies of
+    one point "a cloud of 1 point": the crop and the sampling emptied them."""
+    rgb = np.full((3000, 3), 0.5)
+    with pytest.raises(ValueError, match=r"workspace crop .* left 0 of the 3000 points"):
+        policy.predict(np.full((3000, 3), 1e308), rgb)
+    spaced = {"preprocess": {"spacing": 0.0172, "max_points": None}}
+    spaced = RiEMannPolicy.from_yaml("conf/model/cpu.yaml", spaced).eval()
+    with pytest.raises(ValueError, match=r"point sampling left 1 of the 3000 points"):
+        spaced.predict(np.tile([[0.1, 0.2, 0.3]], (3000, 1)), rgb)
+
+
 def test_config_errors_name_file_and_key(tmp_path):
     path = tmp_path / "model.yaml"
     path.write_text("saliency: {layers: 2, max_degre: 1}\n")

@@ -23,6 +23,7 @@ def test_the_server_answers_concurrent_clients_and_refuses_bad_input():
     bad = {name: code for name, code in result["malformed"].items() if not 400 <= code < 500}
     assert not bad, f"answered without a 4xx: {bad}"
     assert result["malformed"]["huge"] == 413 and result["malformed"]["unknown stage"] == 404
+    assert result["malformed"]["a misspelt field (tcp_pos)"] == 422
     assert result["alive_after"]
 
 
@@ -49,3 +50,5 @@ def test_a_served_place_is_corrected_for_the_hand_it_is_given():
     assert place["in_hand"]["accepted"] == expected["in_hand"].accepted
     assert place["in_hand"]["fitness"] == expected["in_hand"].fitness
     assert client.post("/predict/pick", json=body).json()["in_hand"] is None
+    misspelt = client.post("/predict/place", json={**body, "tcp_pos": body.pop("tcp_pose")})
+    assert misspelt.status_code == 422 and "tcp_pos" in misspelt.text

@@ -108,6 +108,7 @@ MALFORMED: dict[str, object] = {
         "hand_mask": [True] * 3,
     },
     "hand_mask without tcp_pose": {"xyz": _CLOUD, "hand_mask": [False] * 100},
+    "a misspelt field (tcp_pos)": {"xyz": _CLOUD, "tcp_pos": np.eye(4).tolist()},
 }
 
 

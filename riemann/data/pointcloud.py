@@ -125,14 +125,49 @@ def sample_indices(
     return keep
 
 
+def _check_left(name: str, step: str, n: int, given: int, min_points: int) -> None:
+    if n < min_points:
+        raise ValueError(
+            f"{name}: {step} left {n} of the {given} points given; the configuration needs "
+            f"at least {min_points}"
+        )
+
+
+def crop_to_workspace(
+    xyz: np.ndarray,
+    rgb: np.ndarray,
+    config: PreprocessConfig,
+    min_points: int = 0,
+    name: str = "predict",
+) -> tuple[np.ndarray, np.ndarray]:
+    """The workspace crop of ``config`` (none without ``crop_side``); fewer than
+    ``min_points`` left raises ``ValueError`` saying that the crop emptied the cloud."""
+    if config.crop_side is None:
+        return xyz, rgb
+    given = len(xyz)
+    xyz, rgb = crop_to_cube(xyz, rgb, config.crop_center, config.crop_side)
+    step = f"the workspace crop (a cube of side {config.crop_side} m)"
+    _check_left(name, step, len(xyz), given, min_points)
+    return xyz, rgb
+
+
 def preprocess_cloud(
-    xyz: np.ndarray, rgb: np.ndarray, config: PreprocessConfig
+    xyz: np.ndarray,
+    rgb: np.ndarray,
+    config: PreprocessConfig,
+    min_points: int = 0,
+    name: str = "predict",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Crop, voxel grid, spacing and farthest-point budget of ``config``, in that order;
-    the same in training (the DataModule) and at inference (``RiEMannPolicy.predict``)."""
-    if config.crop_side is not None:
-        xyz, rgb = crop_to_cube(xyz, rgb, config.crop_center, config.crop_side)
+    the same in training (the DataModule) and at inference (``RiEMannPolicy.predict``).
+    A step that leaves fewer than ``min_points`` raises ``ValueError`` naming it: a cloud
+    emptied by the crop would otherwise read as an empty cloud given."""
+    given = len(xyz)
+    xyz, rgb = crop_to_workspace(xyz, rgb, config, min_points, name)
     if config.voxel_size is not None:
         xyz, rgb = voxel_downsample(xyz, rgb, config.voxel_size)
+        step = f"the {config.voxel_size} m voxel grid"
+        _check_left(name, step, len(xyz), given, min_points)
     keep = sample_indices(xyz, config)
+    _check_left(name, "the point sampling", len(keep), given, min_points)
     return xyz[keep], rgb[keep]

@@ -29,7 +29,7 @@ from torch import nn
 
 from riemann.data.batch import check_cloud
 from riemann.data.demo import Demo, mask_error
-from riemann.data.pointcloud import crop_to_cube, preprocess_cloud
+from riemann.data.pointcloud import crop_to_workspace, preprocess_cloud
 from riemann.geometry import rigid_transform_error
 from riemann.policy.config import LossConfig
 from riemann.policy.registration import (
@@ -173,13 +173,13 @@ class ScenePolicy(nn.Module):
         hand = _hand_points(xyz, tcp_pose, hand_mask)
         scene = xyz = np.asarray(xyz, dtype=np.float64)
         rgb = np.asarray(rgb, dtype=np.float64)
-        config = self.config.preprocess
-        if turns > 1 and config.crop_side is not None:  # the crop is a world-frame box
-            xyz, rgb = crop_to_cube(xyz, rgb, config.crop_center, config.crop_side)
+        config, least = self.config.preprocess, self.config.min_roi_points
+        if turns > 1:  # the crop is a world-frame box
+            xyz, rgb = crop_to_workspace(xyz, rgb, config, least)
             config = replace(config, crop_side=None)
         rotations = scene_turns(turns)
         centre = xyz.mean(0)
-        clouds = [preprocess_cloud(turn(xyz, R, centre), rgb, config) for R in rotations]
+        clouds = [preprocess_cloud(turn(xyz, R, centre), rgb, config, least) for R in rotations]
         param = next(self.parameters())
         to = dict(dtype=param.dtype, device=param.device)
         xyz_in = [torch.as_tensor(c[0], **to) for c in clouds]
