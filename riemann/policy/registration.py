@@ -185,7 +185,7 @@ class RegistrationTemplate:
         that read a tipped mug's handle on the wrong side, the mug hung 44-132 degrees
         about the approach axis from the demos' hold, where ICP from their hold stays
         with the body, which fits either way (20 NP places on development seeds: 9 such
-        holds, 5 found by the turned starts, none of the others moved)."""
+        holds, 8 found by the turned starts, none of the others moved)."""
         tcp = np.asarray(tcp, dtype=np.float64)
         source = self._observed(xyz, tcp)
         if source is None:
