@@ -59,8 +59,8 @@ def test_a_stage_names_a_kind_of_recipe_or_its_files():
     assert [p.name for p in _recipe_paths("place")] == ["grasp.yaml", "place.yaml"]
     assert [p.name for p in _recipe_paths("turn")] == ["grasp.yaml", "turn.yaml"]
     assert all(p.is_file() for k in ("grasp", "place", "turn") for p in _recipe_paths(k))
-    stack = _recipe_paths(["conf/recipe/sim_pick.yaml", "conf/recipe/sim_anchor.yaml"])
-    assert [p.name for p in stack] == ["sim_pick.yaml", "sim_anchor.yaml"]
+    stack = _recipe_paths(["conf/recipe/grasp.yaml", "conf/recipe/turn.yaml"])  # files too
+    assert [p.name for p in stack] == ["grasp.yaml", "turn.yaml"]
 
 
 def test_the_network_alone_row_follows_riemanns_and_costs_from_its_checkpoints(tmp_path):

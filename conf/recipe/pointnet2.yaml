@@ -1,6 +1,6 @@
 # The non-equivariant baseline's recipe for every stage (over conf/fit.yaml and
-# conf/recipe/sim_pick.yaml; the turn stage adds conf/recipe/sim_turn.yaml for its
-# direction): the same 10 demos and validation as RiEMann, each training sample moved by
+# conf/recipe/grasp.yaml, whose additions it resets; the turn stage adds
+# conf/recipe/turn.yaml for its direction): the same 10 demos and validation as RiEMann, each training sample moved by
 # a random rigid motion (uniform SO(3) about the cloud's centroid, up to 10 cm of shift),
 # as the paper's PerAct-with-augmentation row. A forward and backward pass is ~20 ms on
 # 2 cores, so it gets far more epochs than RiEMann in about the same minutes (mug pick,
