@@ -15,7 +15,7 @@ import hashlib
 import io
 import json
 import time
-from collections.abc import Collection, Iterable
+from collections.abc import Collection, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,7 +29,15 @@ from riemann.metrics import count_failures, summary, wilson_interval
 from riemann.policy import ScenePolicy, policy_from_checkpoint
 from riemann.policy.registration import VERSION as REGISTRATION_VERSION
 from riemann.policy.settings import PredictionSettings
-from riemann.sim import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START, make
+from riemann.sim import (
+    DEMO_SEEDS,
+    SETTINGS,
+    STAGES,
+    TASKS,
+    TEST_SEED_START,
+    InfeasibleLayout,
+    make,
+)
 from riemann.sim.runner import (
     Action,
     ClosedLoopDirection,
@@ -301,41 +309,34 @@ def evaluate_in_physics(
         task, networks, n_points, env_options, stage_turns, refined, stage_modes
     )
     log = None if out is None else Path(out) / "episodes.jsonl"
-    done = {}
+    records = {}
     if log is not None:
-        done, n_lines = _load_done(log, fingerprint)
-        _prune_log(log, done, n_lines)
-    todo = [(s, k) for s in settings for k in seeds if (s, k) not in done]
-    records = dict(done)
-    for setting, k in tqdm(todo, desc=f"evaluate {task}", unit="episode"):
-        t0 = time.perf_counter()
-        env = make(task, setting, k, n_points=n_points, **env_options)
-        policy = NetworkPolicy(
-            policies,
-            fallback=Expert(env),
-            turns=turns,
-            refine=refine,
-            in_hand=in_hand,
-            modes=modes,
-        )
-        figure = None
-        if figures is not None and k == seeds[0]:
-            figure = Path(figures) / f"{task}_{setting}.png"
-        result = run_episode(env, policy, _figure_recorder(policies, figure, task, setting, k))
-        record = {
-            "fingerprint": fingerprint,
-            "setting": setting,
-            "seed": k,
-            "predict_s": policy.predict_s,
-            **result.to_dict(),
-            "wall_s": time.perf_counter() - t0,  # building the scene included
-        }
-        records[(setting, k)] = record
-        if log is not None:
-            log.parent.mkdir(parents=True, exist_ok=True)
-            with log.open("a") as f:
-                f.write(json.dumps(record) + "\n")
-    report = aggregate(task, networks, settings, [records[(s, k)] for s in settings for k in seeds])
+        records, n_lines = _load_done(log, fingerprint)
+        _prune_log(log, records, n_lines)
+
+    run = _EpisodeRunner(
+        task,
+        policies,
+        dict(turns=turns, refine=refine, in_hand=in_hand, modes=modes),
+        dict(n_points=n_points, **env_options),
+        fingerprint,
+        log,
+        None if figures is None else Path(figures),
+        seed,
+    )
+    used = {s: [] for s in settings}
+    with tqdm(total=len(settings) * episodes, desc=f"evaluate {task}", unit="episode") as bar:
+        for setting in settings:
+            for k in _episode_seeds(setting, seeds, records, run):
+                used[setting].append(k)
+                bar.update()
+    chosen = [records[(s, k)] for s in settings for k in used[s]]
+    report = aggregate(task, networks, settings, chosen)
+    report["replaced"] = {  # the seeds of the range with no feasible layout
+        s: sorted(k for k in seeds if "infeasible" in records[(s, k)])
+        for s in settings
+        if any("infeasible" in records[(s, k)] for k in seeds)
+    }
     report.update(
         episodes_per_setting=episodes,
         first_seed=seed,
@@ -344,11 +345,72 @@ def evaluate_in_physics(
         turns=stage_turns,
         modes=stage_modes,
         refined=refined,
-        wall_s=sum(records[(s, k)]["wall_s"] for s in settings for k in seeds),
+        wall_s=sum(e["wall_s"] for e in chosen),
     )
     if out is not None:
         write_report(report, Path(out))
     return report
+
+
+@dataclass
+class _EpisodeRunner:
+    """Runs one evaluation's episodes and logs each record (a rerun skips them); a seed
+    with no feasible layout gets a record saying so. The first seed's is drawn."""
+
+    task: str
+    policies: dict[str, ScenePolicy]
+    options: dict  # NetworkPolicy's turns, refine, in_hand, modes
+    env_options: dict  # make's
+    fingerprint: str
+    log: Path | None
+    figures: Path | None
+    first_seed: int
+
+    def __call__(self, setting: str, seed: int) -> dict:
+        t0 = time.perf_counter()
+        record = {"fingerprint": self.fingerprint, "setting": setting, "seed": seed}
+        try:
+            env = make(self.task, setting, seed, **self.env_options)
+        except InfeasibleLayout as e:
+            record["infeasible"] = str(e)
+        else:
+            policy = NetworkPolicy(self.policies, Expert(env), **self.options)
+            figure = None
+            if self.figures is not None and seed == self.first_seed:
+                figure = self.figures / f"{self.task}_{setting}.png"
+            recorder = _figure_recorder(self.policies, figure, self.task, setting, seed)
+            result = run_episode(env, policy, recorder)
+            record.update(predict_s=policy.predict_s, **result.to_dict())
+            record["wall_s"] = time.perf_counter() - t0  # building the scene included
+        if self.log is not None:
+            self.log.parent.mkdir(parents=True, exist_ok=True)
+            with self.log.open("a") as f:
+                f.write(json.dumps(record) + "\n")
+        return record
+
+
+def _episode_seeds(
+    setting: str, seeds: range, records: dict[tuple[str, int], dict], run
+) -> Iterator[int]:
+    """The seeds whose episodes make ``setting``'s row, as they are found: those of
+    ``seeds``, a seed with no feasible layout (:class:`~riemann.sim.InfeasibleLayout`)
+    replaced by the next one past the range that has one, so that every row has
+    ``len(seeds)`` episodes and a rerun picks the same ones. ``run(setting, seed)`` runs
+    (and logs) an episode that ``records`` lacks."""
+    found = 0
+    spare = range(seeds.stop, seeds.stop + len(seeds))  # at most one spare per seed
+    for k in (*seeds, *spare):
+        if found == len(seeds):
+            return
+        if (setting, k) not in records:
+            records[(setting, k)] = run(setting, k)
+        if "infeasible" not in records[(setting, k)]:
+            found += 1
+            yield k
+    raise RuntimeError(
+        f"{setting}: only {found} of the {2 * len(seeds)} seeds from {seeds.start} have a "
+        f"feasible layout; the last: {records[(setting, spare[-1])]['infeasible']}"
+    )
 
 
 def _figure_recorder(policies: dict[str, ScenePolicy], path: Path | None, task, setting, seed):
@@ -443,6 +505,17 @@ def report_rows(report: dict) -> tuple[list[str], list[list]]:
     return header, rows
 
 
+def _replaced_note(replaced: dict[str, list[int]]) -> str:
+    """A sentence per setting whose seeds were replaced (:func:`_episode_seeds`)."""
+    notes = [
+        f" {setting}: seed{'s' if len(ks) > 1 else ''} {', '.join(map(str, ks))} "
+        f"{'have' if len(ks) > 1 else 'has'} no feasible layout; the next seed"
+        f"{'s' if len(ks) > 1 else ''} past the range ran instead."
+        for setting, ks in replaced.items()
+    ]
+    return "".join(notes)
+
+
 def write_report(report: dict, out: Path) -> None:
     """``evaluation.json`` (everything), ``evaluation.csv`` and ``evaluation.md`` (the rows)."""
     header, rows = report_rows(report)
@@ -454,7 +527,9 @@ def write_report(report: dict, out: Path) -> None:
         f"{report['episodes_per_setting']} test episodes per setting (seeds "
         f"{report['first_seed']} on), {report['n_points']}-point clouds. Checkpoints: {ckpts}; "
         "the expert acts in the other stages. D_geo of a stage is measured against the "
-        "expert's target for the state the policy saw, over the episodes that reached it.\n\n"
+        "expert's target for the state the policy saw, over the episodes that reached it."
+        + _replaced_note(report.get("replaced") or {})
+        + "\n\n"
         + markdown_table(header, rows)
         + "\n"
     )

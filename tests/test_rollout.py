@@ -199,3 +199,45 @@ def test_evaluation_writes_its_report_and_resumes(tmp_path, pick_checkpoint):
     lines = (out / "episodes.jsonl").read_text().splitlines()
     assert len(lines) == 3  # the two finished episodes were not run again
     assert again["settings"]["T"]["episodes"] == 3
+
+
+def test_a_seed_with_no_feasible_layout_is_replaced_by_the_next_past_the_range(
+    tmp_path, monkeypatch, pick_checkpoint
+):
+    """Every row keeps its episode count: the seed is recorded as infeasible (a rerun does
+    not build it again) and the first seed past the range runs instead."""
+    from riemann import rollout
+    from riemann.sim import InfeasibleLayout
+
+    bad, real_make, built = TEST_SEED_START + 1, rollout.make, []
+
+    def make(task, setting, seed, **options):
+        built.append(seed)
+        if seed == bad:
+            raise InfeasibleLayout(f"{task}/{setting} seed {seed}: no feasible layout")
+        return real_make(task, setting, seed, **options)
+
+    monkeypatch.setattr(rollout, "make", make)
+    out = tmp_path / "eval"
+    report = evaluate_in_physics("mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, out=out)
+    assert report["settings"]["T"]["seeds"] == [TEST_SEED_START, TEST_SEED_START + 2]
+    assert report["replaced"] == {"T": [bad]} and report["settings"]["T"]["episodes"] == 2
+    assert "seed 100001 has no feasible layout" in (out / "evaluation.md").read_text()
+    built.clear()
+    evaluate_in_physics("mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, out=out)
+    assert built == []  # all three records resumed, the infeasible one too
+
+
+def test_a_row_with_too_few_feasible_seeds_fails_naming_the_last_reason():
+    from riemann.rollout import _episode_seeds
+
+    records = {}
+    with pytest.raises(RuntimeError, match="only 1 of the 4 seeds from 5.*seed 8: none"):
+        list(
+            _episode_seeds(
+                "NP",
+                range(5, 7),
+                records,
+                lambda s, k: {"infeasible": f"seed {k}: none"} if k != 6 else {},
+            )
+        )

@@ -21,7 +21,7 @@ table and figures: ``python -m riemann.sim.oracle``).
 """
 
 from riemann.sim.builder import RenderDeviceError
-from riemann.sim.env import Env, make
+from riemann.sim.env import Env, InfeasibleLayout, make
 from riemann.sim.settings import DEMO_SEEDS, SETTINGS, STAGES, TASKS, TEST_SEED_START
 
 __all__ = [
@@ -31,6 +31,7 @@ __all__ = [
     "TASKS",
     "TEST_SEED_START",
     "Env",
+    "InfeasibleLayout",
     "RenderDeviceError",
     "make",
 ]

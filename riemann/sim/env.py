@@ -22,6 +22,10 @@ from riemann.sim.tasks import TASK_CLASSES, Direction, Task, all_instances, inst
 MAX_ATTEMPTS = 25
 
 
+class InfeasibleLayout(RuntimeError):
+    """No layout of a seed that the expert can solve (:data:`MAX_ATTEMPTS` tried)."""
+
+
 class Env:
     """One episode. Use :func:`make`; see the module docstring."""
 
@@ -57,7 +61,7 @@ class Env:
                 self.attempt = attempt
                 return
             reasons.append(why)
-        raise RuntimeError(
+        raise InfeasibleLayout(
             f"{task}/{setting} seed {seed}: no feasible layout in "
             f"{MAX_ATTEMPTS} attempts (last: {reasons[-1]})"
         )
