@@ -157,41 +157,40 @@ def test_readme_results_are_the_tables():
     table1, table2 = rows_of("table1_success"), rows_of("table2_geodesic")
     tables = readme_tables()
     assert sorted(tables) == sorted({r["task"] for r in table1})
+
+    def row(table, task, policy):
+        return next(r for r in table if r["task"] == task and r["policy (paper row)"] == policy)
+
     for task, (header, *rows) in tables.items():
-        assert header[:6] == [
+        assert header[:7] == [
             "setting",
             "RiEMann, ours [95 %]",
+            "network alone",
             "paper",
             "PointNet++, ours",
             "PerAct, paper",
             "D_geo, ours",
         ]
-        ours = next(
-            r
-            for r in table1
-            if r["task"] == task and r["policy (paper row)"] == "riemann (RiEMann)"
+        ours, alone = (
+            row(table1, task, "riemann (RiEMann)"),
+            row(table1, task, "riemann-network (RiEMann)"),
         )
-        base = next(
-            r
-            for r in table1
-            if r["task"] == task and r["policy (paper row)"] == "pointnet2 (PerAct)"
-        )
-        first = next(
-            r
-            for r in table2
-            if r["task"] == task and r["policy (paper row)"] == "riemann (RiEMann)"
+        base, first = (
+            row(table1, task, "pointnet2 (PerAct)"),
+            row(table2, task, "riemann (RiEMann)"),
         )
         assert [r[0] for r in rows] == list(SETTINGS)
-        for s, row in zip(SETTINGS, rows, strict=True):
+        for s, row_ in zip(SETTINGS, rows, strict=True):
             want = [
                 ours[f"{s} ours [95 %]"],
+                alone[f"{s} ours [95 %]"].split(" [")[0],
                 ours[f"{s} paper"],
-                base[f"{s} ours [95 %]"],
+                base[f"{s} ours [95 %]"].split(" [")[0],
                 base[f"{s} paper"],
                 first[f"{s} ours mean (median)"],
                 first[f"{s} paper"],
             ]
-            assert row[1:] == want, (
-                f"README's {task} row {s} is {row[1:]}, results/tables/ has {want}: "
+            assert row_[1:] == want, (
+                f"README's {task} row {s} is {row_[1:]}, results/tables/ has {want}: "
                 "update the README's 'Results at a glance' from the tables"
             )
