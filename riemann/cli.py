@@ -49,7 +49,7 @@ COMMANDS: dict[str, Command] = {
     "ingest": Command("riemann.ingest", "a user's recordings (or the authors' demos) as demos"),
     "follow": Command("riemann.follow", "follow a moving object in the simulator"),
     "register": Command(
-        "riemann.policy.registration",
+        "riemann.policy.templates",
         "write the registration template of a checkpoint's demos into it",
     ),
     "oracle": Command("riemann.sim.oracle", "the scripted expert's actions executed in physics"),

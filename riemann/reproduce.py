@@ -41,9 +41,9 @@ from riemann import paper
 from riemann.files import atomic_write, write_json, write_text
 from riemann.policy import POLICIES
 from riemann.policy.config import CONF_DIR, resolve_config_path
-from riemann.policy.registration import write_checkpoint_entries
 from riemann.policy.settings import CHECKPOINT_KEY as SETTINGS_KEY
 from riemann.policy.settings import PredictionSettings
+from riemann.policy.templates import write_checkpoint_entries
 from riemann.runs import fit_in_subprocess
 from riemann.sim import SETTINGS, STAGES, TASKS, TEST_SEED_START
 from riemann.tables import markdown_table, write_csv

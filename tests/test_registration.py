@@ -24,10 +24,8 @@ from riemann.policy.registration import (
     held_template,
     in_hand,
     local_points,
-    main,
-    templates_of_checkpoint,
-    write_checkpoint_entries,
 )
+from riemann.policy.templates import main, templates_of_checkpoint, write_checkpoint_entries
 
 GRASP = np.eye(4)
 GRASP[:3, 3] = [0.0213, 0.0017, 0.0531]  # the target in the object frame, off voxel edges

@@ -32,27 +32,19 @@ between their readings (:meth:`RegistrationTemplate.refine_turns`).
 
 from __future__ import annotations
 
-import argparse
-import sys
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import partial
-from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import open3d as o3d
 import torch
 from scipy.spatial.transform import Rotation
 
-from riemann.data.demo import Demo, demo_dir, read_demo
+from riemann.data.demo import Demo
 from riemann.data.pointcloud import voxel_downsample
-from riemann.files import atomic_write
 from riemann.policy.turns import agreement, mean_pose
-
-if TYPE_CHECKING:
-    from riemann.policy.contract import ScenePolicy
 
 VOXEL = 0.004  # metres: both sides are thinned to this grid
 PLANE_DISTANCE = 0.008  # metres from the dominant plane that count as on it
@@ -363,65 +355,3 @@ def in_hand(
     found = held.refine_hold(xyz, tcp)
     moved = pose @ np.linalg.inv(found.pose) @ tcp if found.accepted else pose
     return Refinement(moved, found.fitness, found.angle_deg, found.distance, found.accepted)
-
-
-def write_checkpoint_entries(checkpoint: str | Path, entries: dict[str, dict]) -> None:
-    """Write ``entries`` into the checkpoint file ``checkpoint`` (atomically): a policy's
-    templates (``ScenePolicy.template_state``), its prediction settings."""
-    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    ckpt.update(entries)
-    with atomic_write(checkpoint, binary=True) as f:
-        torch.save(ckpt, f)
-
-
-def templates_of_checkpoint(checkpoint: str | Path, root: str | Path = "data") -> ScenePolicy:
-    """The checkpoint's policy with the templates of its training demos (its ``demos``
-    record: task, stage, setting, file names, under ``root``), in the region it covers."""
-    from riemann.policy import policy_from_checkpoint  # riemann.policy imports this module
-
-    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    record = ckpt.get("demos") if isinstance(ckpt, dict) else None
-    if not record or not record.get("files"):
-        raise ValueError(f"{checkpoint}: no 'demos' record of the files it was trained on")
-    folder = demo_dir(Path(root), record["task"], record["stage"], record["setting"])
-    missing = [name for name in record["files"] if not (folder / name).exists()]
-    if missing:
-        seeds = record.get("seeds") or [0]
-        raise FileNotFoundError(
-            f"{checkpoint}: its training demo {folder / missing[0]} is missing; make them "
-            f"with python -m riemann.demos --task {record['task']} --setting "
-            f"{record['setting']} --episodes {max(seeds) - min(seeds) + 1} --seed "
-            f"{min(seeds)} --out {root}"
-        )
-    demos = [read_demo(folder / name) for name in record["files"]]
-    policy = policy_from_checkpoint(ckpt, str(checkpoint))  # the file is read once
-    policy.build_templates(demos)
-    return policy
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m riemann.policy.registration",
-        description="Write the registration template of a checkpoint's training demos into it.",
-    )
-    ap.add_argument("checkpoints", nargs="+", type=Path)
-    ap.add_argument("--data", type=Path, default=Path("data"), help="the demos' root folder")
-    args = ap.parse_args(argv)
-    for path in args.checkpoints:
-        try:
-            policy = templates_of_checkpoint(path, args.data)
-        except (ValueError, FileNotFoundError) as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-        write_checkpoint_entries(path, policy.template_state())
-        held = policy.held_template
-        print(
-            f"{path}: template of {len(policy.template.points)} points, radius "
-            f"{policy.template.radius} m; "
-            + ("no held object" if held is None else f"held object of {len(held.points)} points")
-        )
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
