@@ -24,4 +24,4 @@ trainer:
         mode: min
         filename: "best-{epoch:03d}"
     # At the end: held-out T and NP demos of a simulated task scored, the physics command.
-    - class_path: riemann.callbacks.HeldOutSummary
+    - class_path: riemann.training.callbacks.HeldOutSummary

@@ -11,8 +11,8 @@ Recipes compose: their ``model.model_overrides`` are merged in the order given
 Every output goes under ``--trainer.default_root_dir``: checkpoint callbacks without a
 ``dirpath`` write to ``<root>/checkpoints``, and ``logger: true`` means a CSV log and an
 offline wandb run under ``<root>``. Every checkpoint records the demonstrations it was
-trained on (:class:`riemann.callbacks.RecordDemos`) and how long it has trained, over
-every resume (:class:`riemann.callbacks.TrainingClock`).
+trained on (:class:`riemann.training.callbacks.RecordDemos`) and how long it has trained, over
+every resume (:class:`riemann.training.callbacks.TrainingClock`).
 """
 
 from __future__ import annotations
@@ -27,11 +27,11 @@ import yaml
 from lightning.pytorch.cli import LightningCLI
 from lightning.pytorch.loggers import CSVLogger, Logger, WandbLogger
 
-from riemann.callbacks import RecordDemos, TrainingClock
 from riemann.data.datamodule import RiEMannDataModule
-from riemann.module import RiEMannModule
 from riemann.policy import policy_config_from_yaml
 from riemann.policy.config import CONF_DIR, deep_merge
+from riemann.training.callbacks import RecordDemos, TrainingClock
+from riemann.training.module import RiEMannModule
 
 DEFAULT_ROOT = "outputs/fit"  # where outputs go without --trainer.default_root_dir
 # The trainer, then the embedded default's recipe; a --config given by the user goes on top.

@@ -94,7 +94,7 @@ def follow(
 def figure(result: dict, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
-    from riemann.plots import save
+    from riemann.evaluation.plots import save
 
     records = result["records"]
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))

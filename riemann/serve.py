@@ -116,7 +116,7 @@ def _hand(tcp_pose: list | None, hand_mask: list | None) -> tuple:
 def main(argv: list[str] | None = None) -> None:
     import uvicorn
 
-    from riemann.evaluate import parse_checkpoints
+    from riemann.evaluation.networks import parse_checkpoints
     from riemann.predict import add_settings_arguments
 
     ap = argparse.ArgumentParser(

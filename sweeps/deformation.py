@@ -3,7 +3,7 @@ deformed mugs (original, flat, tall, fat, new; the longest side kept), in settin
 without retraining. ``python sweeps/deformation.py [--quick]``.
 """
 
-from riemann.sweep import main, physics_sweep, synthetic_sweep
+from riemann.experiments.sweep import main, physics_sweep, synthetic_sweep
 
 MUGS = ["original", "flat", "tall", "fat", "new"]
 

@@ -4,7 +4,7 @@ Every cell validates on the same 5 simulated episodes (seeds 20-24) and trains o
 first n of seeds 0-19. ``python sweeps/demo_count.py [--quick]``.
 """
 
-from riemann.sweep import main, physics_sweep, synthetic_sweep
+from riemann.experiments.sweep import main, physics_sweep, synthetic_sweep
 
 
 def demos(p: dict) -> list[str]:

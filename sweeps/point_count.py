@@ -2,7 +2,7 @@
 voxel grid, on mug_on_rack, tested on NP. ``python sweeps/point_count.py [--quick]``.
 """
 
-from riemann.sweep import main, physics_sweep, synthetic_sweep
+from riemann.experiments.sweep import main, physics_sweep, synthetic_sweep
 
 
 def budget(p: dict) -> dict:

@@ -10,7 +10,7 @@ the grasp on 1 cm voxels whatever the mug's size, so it keeps the paper's {0.01,
 
 from riemann.assets import TRAIN_MUGS
 from riemann.assets.mug import longest_side
-from riemann.sweep import main, physics_sweep, synthetic_sweep
+from riemann.experiments.sweep import main, physics_sweep, synthetic_sweep
 
 PAPER_R1 = (0.05, 0.10, 0.16, 0.22, 0.28)
 PAPER_MUG = 0.22  # metres, the longest side of the paper's mug

@@ -4,7 +4,7 @@ pick alone or the pick and the place refined by registration onto their demos
 ``python sweeps/registration.py [--quick]``.
 """
 
-from riemann.sweep import main, shipped_sweep
+from riemann.experiments.sweep import main, shipped_sweep
 
 REFINED = ["none", "pick", "pick+place"]
 

@@ -5,7 +5,7 @@ than its diagonal), so phi's point no longer chooses anything. ``python
 sweeps/saliency_ablation.py [--quick]``.
 """
 
-from riemann.sweep import main, physics_sweep, synthetic_sweep
+from riemann.experiments.sweep import main, physics_sweep, synthetic_sweep
 
 WHOLE_CLOUD = 3.5  # metres: an ROI radius beyond the crop cube's diagonal
 

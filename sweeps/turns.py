@@ -3,7 +3,7 @@ averaged over 1, 2, 4 or 8 turns of the scene (``riemann/policy/turns.py``), on 
 without retraining. ``python sweeps/turns.py [--quick]``.
 """
 
-from riemann.sweep import main, shipped_sweep
+from riemann.experiments.sweep import main, shipped_sweep
 
 TURNS = [1, 2, 4, 8]
 

@@ -2,7 +2,7 @@
 mug_on_rack, tested on NP. ``python sweeps/type_l_ablation.py [--quick] [--storage URL]``.
 """
 
-from riemann.sweep import main, physics_sweep, synthetic_sweep
+from riemann.experiments.sweep import main, physics_sweep, synthetic_sweep
 
 
 def degree(p: dict) -> dict:

@@ -1,4 +1,4 @@
-"""A tiny sweep for the tests of :mod:`riemann.sweep`: the synthetic task, a one-layer
+"""A tiny sweep for the tests of :mod:`riemann.experiments.sweep`: the synthetic task, a one-layer
 model, one epoch, run as ``python tests/sweep_fixture.py OUT [cells]``."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from riemann.sweep import run_sweep, synthetic_sweep
+from riemann.experiments.sweep import run_sweep, synthetic_sweep
 
 TINY = {
     net: {"layers": 1, "max_degree": 1, "channels": 4}

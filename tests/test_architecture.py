@@ -103,3 +103,62 @@ def test_no_import_cycle_inside_riemann():
     graph = {name: imported(name) for name in MODULES}
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+# The command-line fronts: they parse arguments and call the rooms' code; nothing else
+# imports them (riemann.cli imports them by name, on demand, through importlib).
+FRONTS = {
+    f"riemann.{name}"
+    for name in (
+        "__main__",
+        "cli",
+        "demos",
+        "evaluate",
+        "fit",
+        "follow",
+        "ingest",
+        "predict",
+        "reproduce",
+        "serve",
+    )
+}
+SHARED = {f"riemann.{name}" for name in ("files", "geometry", "metrics", "native", "tables")}
+# Each room and the rooms it may import (at any depth, inside functions too), as
+# ARCHITECTURE.md draws them: data flows one way, the simulator and the policy never import
+# each other (riemann.evaluation joins them), and no room imports a front.
+ALLOWED = {
+    "shared": set(),
+    "assets": {"shared"},
+    "nn": {"shared"},
+    "data": {"shared", "assets", "sim"},  # the DataModule simulates missing demos (late)
+    "sim": {"shared", "assets", "data"},
+    "policy": {"shared", "data", "nn"},
+    "evaluation": {"shared", "data", "sim", "policy"},
+    "training": {"shared", "data", "sim", "nn", "policy", "evaluation"},
+    "experiments": {"shared", "data", "sim", "policy", "evaluation", "training"},
+    "bench": {"shared", "assets", "data", "sim", "nn", "policy", "evaluation", "experiments"},
+}
+
+
+def room(name: str) -> str:
+    if name in FRONTS:
+        return "fronts"
+    if name in SHARED:
+        return "shared"
+    return name.split(".")[1] if "." in name else "riemann"
+
+
+def test_every_module_belongs_to_a_room():
+    rooms = {room(name) for name in MODULES} - {"fronts", "riemann"}
+    assert rooms == set(ALLOWED), "a new room or top-level module: give it a row in ALLOWED"
+
+
+def test_no_room_imports_one_to_its_right():
+    wrong = [
+        f"{name} imports {other}"
+        for name in sorted(MODULES)
+        if room(name) in ALLOWED
+        for other in sorted(imported(name, module_level=False))
+        if room(other) != room(name) and room(other) not in ALLOWED[room(name)]
+    ]
+    assert not wrong, "\n".join(wrong)

@@ -14,7 +14,6 @@ from riemann.data.demo import Demo
 from riemann.data.pointcloud import PreprocessConfig
 from riemann.fit import main
 from riemann.geometry import apply, random_pose
-from riemann.module import RiEMannModule, _plain
 from riemann.policy import (
     LossConfig,
     PointNetPolicy,
@@ -24,6 +23,7 @@ from riemann.policy import (
     policy_from_yaml,
 )
 from riemann.policy.config import CONF_DIR
+from riemann.training.module import RiEMannModule, _plain
 
 from .helpers import float64_default
 

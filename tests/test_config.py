@@ -10,9 +10,9 @@ import pytest
 
 from riemann.data.datamodule import RiEMannDataModule
 from riemann.fit import DEFAULT_CONFIGS, RiEMannCLI
-from riemann.module import RiEMannModule
 from riemann.policy import LossConfig, PolicyConfig
 from riemann.policy.config import build_config
+from riemann.training.module import RiEMannModule
 
 
 @dataclass(frozen=True)

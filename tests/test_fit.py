@@ -134,7 +134,7 @@ def test_the_summary_reads_the_monitored_checkpoint_not_the_last(tmp_path):
 
     from lightning.pytorch.callbacks import ModelCheckpoint
 
-    from riemann.callbacks import best_checkpoint
+    from riemann.training.callbacks import best_checkpoint
 
     last, best = ModelCheckpoint(filename="last"), ModelCheckpoint(monitor="val/geodesic")
     last.last_model_path, best.best_model_path = str(tmp_path / "l.ckpt"), str(tmp_path / "b.ckpt")

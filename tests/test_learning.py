@@ -23,7 +23,7 @@ import pytest
 
 from riemann.data.demo import demo_dir
 from riemann.data.synthetic import STAGE, TASK, write_synthetic_demos
-from riemann.evaluate import evaluate_demos, figure_of
+from riemann.evaluation.offline import evaluate_demos, figure_of
 from riemann.files import write_json
 from riemann.fit import main
 from riemann.policy import RiEMannPolicy

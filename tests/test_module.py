@@ -5,9 +5,9 @@ from __future__ import annotations
 import torch
 
 from riemann.data.synthetic import synthetic_demo
-from riemann.module import RiEMannModule
 from riemann.policy import TeacherForcing
 from riemann.policy.model import input_features
+from riemann.training.module import RiEMannModule
 
 TINY = {
     "saliency": {"layers": 1, "max_degree": 1, "channels": 4},

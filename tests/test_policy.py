@@ -9,9 +9,9 @@ import torch
 from riemann import PolicyConfig, RiEMannPolicy
 from riemann.data.batch import as_point_batch
 from riemann.geometry import apply, random_pose
-from riemann.module import RiEMannModule
 from riemann.policy import TeacherForcing
 from riemann.policy.segments import segment_argmax
+from riemann.training.module import RiEMannModule
 
 
 @pytest.fixture(scope="module")

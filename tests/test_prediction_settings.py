@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 import torch
 
+from riemann.evaluation.networks import NetworkPolicy
+from riemann.experiments.presets import TaskPreset
+from riemann.experiments.reproduction import record_settings
 from riemann.policy import load_policy
 from riemann.policy.settings import CHECKPOINT_KEY, PredictionSettings
-from riemann.reproduce import TaskPreset, record_settings
-from riemann.rollout import NetworkPolicy
 
 from .test_rollout import CountingTurns, write_checkpoint
 

@@ -12,7 +12,6 @@ from scipy.spatial.transform import Rotation
 
 from riemann.data.demo import Demo, demo_dir, write_demo
 from riemann.geometry import geodesic_distance
-from riemann.module import RiEMannModule
 from riemann.policy import RiEMannPolicy, load_policy
 from riemann.policy.registration import (
     CHECKPOINT_KEY,
@@ -26,6 +25,7 @@ from riemann.policy.registration import (
     local_points,
 )
 from riemann.policy.templates import main, templates_of_checkpoint, write_checkpoint_entries
+from riemann.training.module import RiEMannModule
 
 GRASP = np.eye(4)
 GRASP[:3, 3] = [0.0213, 0.0017, 0.0531]  # the target in the object frame, off voxel edges
@@ -355,7 +355,7 @@ def test_a_place_network_is_corrected_by_its_held_template_when_refined(held):
     observed hand; not when the stage is not refined or in_hand is off."""
     from types import SimpleNamespace
 
-    from riemann.rollout import NetworkPolicy
+    from riemann.evaluation.networks import NetworkPolicy
 
     rng = np.random.default_rng(7)
     cloud, tcp = held_scene(rng, slip_of([0.0, 0.0, 0.3], [0.0, 0.0, 0.0]))

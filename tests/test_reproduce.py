@@ -10,20 +10,20 @@ from pathlib import Path
 import pytest
 import torch
 
-from riemann import paper, reproduce
-from riemann.files import write_json
-from riemann.reproduce import (
+from riemann import reproduce
+from riemann.evaluation.reports import aggregate, report_rows
+from riemann.experiments import paper, reproduction
+from riemann.experiments.paper_tables import write_tables
+from riemann.experiments.presets import (
     NETWORK_ALONE,
     TaskPreset,
     policy_results,
-    retrain_stages,
-    ship,
     shipped_checkpoint,
-    write_tables,
 )
-from riemann.rollout import aggregate, report_rows
-from riemann.runs import FitRun
+from riemann.experiments.reproduction import retrain_stages, ship
+from riemann.files import write_json
 from riemann.sim import SETTINGS, STAGES, TASKS
+from riemann.training.runs import FitRun
 
 
 @pytest.mark.parametrize("policy", ["riemann", "pointnet2"])
@@ -53,7 +53,7 @@ def test_a_baseline_writes_under_its_own_results_folder():
 
 def test_a_stage_names_a_kind_of_recipe_or_its_files():
     """Three kinds for six stages: a place and a turn are what they change over the grasp."""
-    from riemann.reproduce import _recipe_paths
+    from riemann.experiments.presets import _recipe_paths
 
     assert [p.name for p in _recipe_paths("grasp")] == ["grasp.yaml"]
     assert [p.name for p in _recipe_paths("place")] == ["grasp.yaml", "place.yaml"]
@@ -233,14 +233,14 @@ def test_retraining_a_shipped_stage_starts_afresh_and_the_others_stay_shipped(
         fits.append(root.name)
         return FitRun(root, root / "checkpoints" / "best.ckpt", 1.0, 0.5, False, True)
 
-    monkeypatch.setattr(reproduce, "fit_in_subprocess", fake_fit)
+    monkeypatch.setattr(reproduction, "fit_in_subprocess", fake_fit)
     preset, work, results = TaskPreset.load("plane_on_shelf"), tmp_path / "work", tmp_path
     for stage in ("pick", "place"):
-        reproduce.train_stage(preset, stage, tmp_path / "data", work, results)
+        reproduction.train_stage(preset, stage, tmp_path / "data", work, results)
         (work / preset.task / stage / "checkpoints" / "last.ckpt").write_bytes(b"old run")
     assert fits == ["pick", "place"]
     for stage in ("pick", "place"):
-        reproduce.train_stage(preset, stage, tmp_path / "data", work, results, stage == "place")
+        reproduction.train_stage(preset, stage, tmp_path / "data", work, results, stage == "place")
     assert fits == ["pick", "place", "place"]
     assert (work / preset.task / "pick" / "checkpoints" / "last.ckpt").exists()
 

@@ -10,15 +10,11 @@ import pytest
 import torch
 
 from riemann import evaluate
-from riemann.module import RiEMannModule, _plain
+from riemann.evaluation.networks import CheckpointError, NetworkPolicy, load_stage_networks
+from riemann.evaluation.physics import evaluate_in_physics
 from riemann.policy.settings import PredictionSettings
-from riemann.rollout import (
-    CheckpointError,
-    NetworkPolicy,
-    evaluate_in_physics,
-    load_stage_networks,
-)
 from riemann.sim import TEST_SEED_START
+from riemann.training.module import RiEMannModule, _plain
 
 TINY = {
     "saliency": {"layers": 1, "max_degree": 1, "channels": 4},
@@ -116,19 +112,22 @@ def test_a_user_mesh_the_expert_cannot_read_is_refused_with_the_file_and_what_is
 def test_a_new_version_of_the_task_other_turns_or_refined_stages_do_not_resume_old_episodes(
     monkeypatch, pick_checkpoint
 ):
-    from riemann.rollout import _fingerprint
+    from riemann.evaluation.episodes import evaluation_fingerprint
     from riemann.sim.tasks import TASK_CLASSES
 
     networks = load_stage_networks("mug_on_rack", {"pick": pick_checkpoint})
     one, eight = {"pick": 1}, {"pick": 8}
-    before = _fingerprint("mug_on_rack", networks, 8192, {}, one, [])
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, eight, []) != before
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, one, ["pick"]) != before
-    mixed = _fingerprint("mug_on_rack", networks, 8192, {}, {"pick": 8, "place": 1}, [])
-    assert mixed not in (before, _fingerprint("mug_on_rack", networks, 8192, {}, eight, []))
+    before = evaluation_fingerprint("mug_on_rack", networks, 8192, {}, one, [])
+    assert evaluation_fingerprint("mug_on_rack", networks, 8192, {}, eight, []) != before
+    assert evaluation_fingerprint("mug_on_rack", networks, 8192, {}, one, ["pick"]) != before
+    mixed = evaluation_fingerprint("mug_on_rack", networks, 8192, {}, {"pick": 8, "place": 1}, [])
+    assert mixed not in (
+        before,
+        evaluation_fingerprint("mug_on_rack", networks, 8192, {}, eight, []),
+    )
     mug = TASK_CLASSES["mug_on_rack"]
     monkeypatch.setattr(mug, "version", mug.version + 1)
-    assert _fingerprint("mug_on_rack", networks, 8192, {}, one, []) != before
+    assert evaluation_fingerprint("mug_on_rack", networks, 8192, {}, one, []) != before
 
 
 class CountingTurns:
@@ -206,10 +205,10 @@ def test_a_seed_with_no_feasible_layout_is_replaced_by_the_next_past_the_range(
 ):
     """Every row keeps its episode count: the seed is recorded as infeasible (a rerun does
     not build it again) and the first seed past the range runs instead."""
-    from riemann import rollout
+    from riemann.evaluation import episodes
     from riemann.sim import InfeasibleLayout
 
-    bad, real_make, built = TEST_SEED_START + 1, rollout.make, []
+    bad, real_make, built = TEST_SEED_START + 1, episodes.make, []
 
     def make(task, setting, seed, **options):
         built.append(seed)
@@ -217,7 +216,7 @@ def test_a_seed_with_no_feasible_layout_is_replaced_by_the_next_past_the_range(
             raise InfeasibleLayout(f"{task}/{setting} seed {seed}: no feasible layout")
         return real_make(task, setting, seed, **options)
 
-    monkeypatch.setattr(rollout, "make", make)
+    monkeypatch.setattr(episodes, "make", make)
     out = tmp_path / "eval"
     report = evaluate_in_physics("mug_on_rack", {"pick": pick_checkpoint}, ["T"], 2, out=out)
     assert report["settings"]["T"]["seeds"] == [TEST_SEED_START, TEST_SEED_START + 2]
@@ -229,12 +228,12 @@ def test_a_seed_with_no_feasible_layout_is_replaced_by_the_next_past_the_range(
 
 
 def test_a_row_with_too_few_feasible_seeds_fails_naming_the_last_reason():
-    from riemann.rollout import _episode_seeds
+    from riemann.evaluation.episodes import episode_seeds
 
     records = {}
     with pytest.raises(RuntimeError, match="only 1 of the 4 seeds from 5.*seed 8: none"):
         list(
-            _episode_seeds(
+            episode_seeds(
                 "NP",
                 range(5, 7),
                 records,

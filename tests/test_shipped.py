@@ -11,11 +11,11 @@ import pytest
 import yaml
 
 from riemann import PolicyConfig, RiEMannPolicy
+from riemann.evaluation.physics import evaluate_in_physics
+from riemann.experiments.presets import TaskPreset
 from riemann.fit import main as fit_main
 from riemann.fit import preprocess_of
 from riemann.metrics import wilson_interval
-from riemann.reproduce import TaskPreset
-from riemann.rollout import evaluate_in_physics
 from riemann.sim import STAGES, TASKS, make
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"

@@ -58,7 +58,7 @@ def test_cli_reports_a_bad_mesh_file_without_a_traceback(tmp_path, capsys):
 
 
 def test_cached_demos_are_kept_unless_the_task_changed_since(tmp_path, monkeypatch):
-    from riemann.demos import generate
+    from riemann.sim.recording import generate
     from riemann.sim.tasks import TASK_CLASSES
 
     assert generate("mug_on_rack", "T", 1, 3, tmp_path, skip_existing=True) == (2, [])

@@ -14,12 +14,12 @@ from pathlib import Path
 
 import pytest
 
-from riemann.demos import generate
-from riemann.evaluate import evaluate_demos
+from riemann.evaluation.offline import evaluate_demos
+from riemann.evaluation.physics import evaluate_in_physics
 from riemann.files import write_json
 from riemann.fit import main
 from riemann.policy import RiEMannPolicy
-from riemann.rollout import evaluate_in_physics
+from riemann.sim.recording import generate
 
 HELD_OUT_SEED = 1000
 # Stated accuracy: the same recipe and seeds in `python -m riemann.reproduce` gave 0.125 on

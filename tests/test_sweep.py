@@ -1,8 +1,9 @@
 """Sweeps resume where they stopped, split a grid between workers without duplicates and
-record failed cells without stopping (riemann.sweep, on a tiny synthetic fixture)."""
+record failed cells without stopping (riemann.experiments.sweep, on a tiny synthetic fixture)."""
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -14,7 +15,7 @@ from pathlib import Path
 import pytest
 from optuna.trial import TrialState
 
-from riemann.sweep import cell_key, open_storage, open_study
+from riemann.experiments.sweep import cell_key, open_storage, open_study
 from tests.sweep_fixture import run, sweep
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -94,8 +95,8 @@ def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path):
 
 
 def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrides():
+    from riemann.experiments.presets import TaskPreset
     from riemann.fit import compose_model_overrides
-    from riemann.reproduce import TaskPreset
 
     sys.path.insert(0, str(ROOT / "sweeps"))
     import radius_ablation
@@ -144,7 +145,7 @@ def test_a_test_time_cell_evaluates_the_shipped_policy_its_way(
     checkpoints with the cell's turns or refined stages (the preset's otherwise)."""
     import importlib
 
-    import riemann.rollout
+    import riemann.evaluation.physics
 
     sys.path.insert(0, str(ROOT / "sweeps"))
     sweeps = importlib.import_module(module)
@@ -158,7 +159,7 @@ def test_a_test_time_cell_evaluates_the_shipped_policy_its_way(
         seen.update(task=task, settings=settings, stages=set(checkpoints), **kw)
         return {"settings": {s: {"success_rate": 0.5, "stages": {}} for s in settings}}
 
-    monkeypatch.setattr(riemann.rollout, "evaluate_in_physics", fake_evaluation)
+    monkeypatch.setattr(riemann.evaluation.physics, "evaluate_in_physics", fake_evaluation)
     sweep = sweeps.full(Args())
     assert cell in sweep.cells()
     assert sweep.train(cell) == {}  # the shipped checkpoints, nothing trained
@@ -166,3 +167,28 @@ def test_a_test_time_cell_evaluates_the_shipped_policy_its_way(
     assert metrics == {**{f"success_{s}": 0.5 for s in settings}, "success_mean": 0.5}
     assert (seen["task"], seen["settings"], seen["stages"]) == (task, settings, {"pick", "place"})
     assert {k: seen[k] for k in evaluation} == evaluation
+
+
+def test_a_stage_with_a_mean_geodesic_of_zero_keeps_its_metric():
+    """A mean D_geo of exactly 0 is a measurement (the column shows it); only a stage no
+    episode reached (NaN, or None) has no metric."""
+    from riemann.experiments.sweep import physics_metrics
+
+    def stage(mean):
+        return {"geodesic": {"mean": mean, "median": mean, "n": int(mean == mean)}}
+
+    report = {
+        "settings": {
+            "T": {"success_rate": 1.0, "stages": {"pick": stage(0.0), "place": stage(0.02)}},
+            "NP": {"success_rate": 0.5, "stages": {"pick": stage(0.1), "place": stage(math.nan)}},
+        }
+    }
+    report["settings"]["NP"]["stages"]["grasp"] = {"geodesic": {"mean": None}}
+    assert physics_metrics(report, ("T", "NP")) == {
+        "success_T": 1.0,
+        "geodesic_pick_T": 0.0,
+        "geodesic_place_T": 0.02,
+        "success_NP": 0.5,
+        "geodesic_pick_NP": 0.1,
+        "success_mean": 0.75,
+    }

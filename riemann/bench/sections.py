@@ -477,7 +477,7 @@ def bench_allocator(report: Report, args) -> None:
 def bench_turns(report: Report, args) -> None:
     """``predict`` of the shipped stage policies by the turns of the scene it averages
     (:mod:`riemann.policy.turns`), runs interleaved; the tables use 8."""
-    from riemann.reproduce import shipped_checkpoint
+    from riemann.experiments.presets import shipped_checkpoint
     from riemann.sim import STAGES
 
     report.add(

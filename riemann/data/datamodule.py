@@ -164,7 +164,7 @@ class RiEMannDataModule(L.LightningDataModule):
     Validation episodes are the last ``val_fraction`` of the files (whole episodes, never
     split), or every file of ``val_setting`` when given. With no files yet, demos are
     generated first, so training runs out of the box: ``simulated_episodes > 0`` runs the
-    simulator's expert (:mod:`riemann.demos`, seeds 0..n-1, in ``setting`` and, for
+    simulator's expert (:mod:`riemann.sim.recording`, seeds 0..n-1, in ``setting`` and, for
     validation, ``val_setting``), ``synthetic_episodes > 0`` writes the synthetic fixture.
     ``augment`` turns the colour augmentation on, ``color_augmentation`` sets it (None:
     :class:`~riemann.data.augment.ColorAugmentation`'s defaults); with ``augment``,
@@ -226,7 +226,7 @@ class RiEMannDataModule(L.LightningDataModule):
         h = self.hparams
         directory = self._directory(h.setting)
         if h.simulated_episodes > 0:
-            from riemann.demos import generate  # the simulator, only when asked for
+            from riemann.sim.recording import generate  # the simulator, only when asked for
 
             wanted = {h.setting: h.simulated_episodes}
             if h.val_setting is not None:

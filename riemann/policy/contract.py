@@ -11,7 +11,7 @@ returns translation, rotation, pose, direction and its heat map's point, and:
   (:mod:`riemann.policy.registration`); options left out take the checkpoint's
   :class:`~riemann.policy.settings.PredictionSettings`, those its table row was made with;
 - ``training_loss``, ``calibrate`` and ``parameter_groups`` for
-  :class:`riemann.module.RiEMannModule` (declared here, given by each policy);
+  :class:`riemann.training.module.RiEMannModule` (declared here, given by each policy);
 - ``from_checkpoint(ckpt, source)`` and class attributes ``name`` (the ``policy`` key of
   model YAMLs and checkpoints), ``config_class`` and ``teacher_forcing`` (whether its steps
   can be given true inputs, for diagnostics).

@@ -9,8 +9,8 @@ policies:
 
 * :class:`Expert`: the scripted expert (it reads the simulator, not the cloud);
 * :class:`PerturbedExpert`: the expert with one stage's pose moved or turned;
-* a trained network per stage: :class:`riemann.rollout.NetworkPolicy` (the simulator never
-  imports the policy; :mod:`riemann.rollout` joins them).
+* a trained network per stage: :class:`riemann.evaluation.networks.NetworkPolicy` (the
+  simulator never imports the policy; :mod:`riemann.evaluation.networks` joins them).
 
 For a task's ``direction_stages`` (Turn Faucet's ``turn``) an action's direction is a
 :class:`ClosedLoopDirection`: the environment calls it with a fresh observation at every

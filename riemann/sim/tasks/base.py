@@ -94,7 +94,7 @@ class Task:
     grasped it). Its
     ``version`` goes up with every change that moves the expert's targets; demonstrations
     record it, so that cached ones of another version are made again
-    (:func:`riemann.demos.generate`).
+    (:func:`riemann.sim.recording.generate`).
     """
 
     name: str = ""

@@ -2,7 +2,7 @@
 (so a stage's peak resident set is its own), and no orphan when the parent is killed.
 
 Used by the commands that train many policies in one run (:mod:`riemann.reproduce`,
-:mod:`riemann.sweep`).
+:mod:`riemann.experiments.sweep`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from riemann.callbacks import TRAINING_TIME
+from riemann.training.callbacks import TRAINING_TIME
 
 
 @dataclass(frozen=True)

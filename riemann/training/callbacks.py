@@ -87,9 +87,9 @@ class HeldOutSummary(L.Callback):
             or trainer.datamodule.hparams.task not in TASKS
         ):
             return
-        from riemann.demos import generate
-        from riemann.evaluate import evaluate_demos, summary_line
+        from riemann.evaluation.offline import evaluate_demos, summary_line
         from riemann.policy import load_policy
+        from riemann.sim.recording import generate
 
         dm = trainer.datamodule
         h = dm.hparams
