@@ -31,7 +31,7 @@ from riemann.files import write_json
 from riemann.policy import load_policy
 
 
-def main(argv: list[str] | None = None) -> dict:
+def parser() -> argparse.ArgumentParser:
     from riemann.sim import SETTINGS, TASKS, TEST_SEED_START
 
     parser = argparse.ArgumentParser(
@@ -82,38 +82,54 @@ def main(argv: list[str] | None = None) -> dict:
     offline.add_argument("--demos", nargs="+", help="folders of demo files")
     offline.add_argument("--figure", help="PNG: the first episode of each folder, frames drawn")
     parser.add_argument("--out", help="physics: a folder; demos: a JSON file")
-    args = parser.parse_args(argv)
-    if args.task is not None:
-        from riemann.evaluation.physics import evaluate_in_physics
-        from riemann.evaluation.reports import report_rows
-        from riemann.tables import markdown_table
+    return parser
 
-        if not args.checkpoints:
-            parser.error("--task needs --checkpoints STAGE=CKPT [STAGE=CKPT ...]")
-        if args.episodes < 1:
-            parser.error(f"--episodes must be at least 1, got {args.episodes}")
-        try:
-            report = evaluate_in_physics(
-                args.task,
-                parse_checkpoints(args.checkpoints),
-                args.settings,
-                args.episodes,
-                args.seed,
-                args.out,
-                figures=args.figures,
-                env_options=None if args.user_mesh is None else {"user_mesh": str(args.user_mesh)},
-                turns=args.turns,
-                refine=() if args.no_refine else args.refine,
-                in_hand=args.in_hand,
-                modes=args.modes,
-            )
-        except ValueError as e:  # bad checkpoint, stage or seeds: nothing was written
-            print(f"error: {e}", file=sys.stderr)
-            raise SystemExit(2) from e
-        print(markdown_table(*report_rows(report)))
-        return report
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = parser()
+    args = ap.parse_args(argv)
+    if args.task is not None:
+        return in_physics(args, ap)
     if not (args.checkpoint and args.demos):
-        parser.error("give --task and --checkpoints (physics) or --checkpoint and --demos")
+        ap.error("give --task and --checkpoints (physics) or --checkpoint and --demos")
+    return on_demos(args)
+
+
+def in_physics(args: argparse.Namespace, parser: argparse.ArgumentParser) -> dict:
+    """``--task``: the evaluation in physics, its rows printed; its report."""
+    from riemann.evaluation.physics import evaluate_in_physics
+    from riemann.evaluation.reports import report_rows
+    from riemann.tables import markdown_table
+
+    if not args.checkpoints:
+        parser.error("--task needs --checkpoints STAGE=CKPT [STAGE=CKPT ...]")
+    if args.episodes < 1:
+        parser.error(f"--episodes must be at least 1, got {args.episodes}")
+    try:
+        report = evaluate_in_physics(
+            args.task,
+            parse_checkpoints(args.checkpoints),
+            args.settings,
+            args.episodes,
+            args.seed,
+            args.out,
+            figures=args.figures,
+            env_options=None if args.user_mesh is None else {"user_mesh": str(args.user_mesh)},
+            turns=args.turns,
+            refine=() if args.no_refine else args.refine,
+            in_hand=args.in_hand,
+            modes=args.modes,
+        )
+    except ValueError as e:  # bad checkpoint, stage or seeds: nothing was written
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from e
+    print(markdown_table(*report_rows(report)))
+    return report
+
+
+def on_demos(args: argparse.Namespace) -> dict:
+    """``--checkpoint`` and ``--demos``: the policy scored on each folder, a line each;
+    the results (and their figure and JSON file where asked for)."""
     policy = load_policy(args.checkpoint)
     results = {str(d): evaluate_demos(policy, d) for d in args.demos}
     for d, r in results.items():

@@ -33,18 +33,13 @@ from pathlib import Path
 
 from riemann.experiments.paper_tables import write_tables
 from riemann.experiments.presets import POLICY, RESULTS, TaskPreset, policy_results
-from riemann.experiments.reproduction import (
-    evaluate_user_mesh,
-    reproduce_task,
-    retrain_stages,
-    train_stage,
-)
+from riemann.experiments.reproduction import reproduce_task, reproduce_user_mesh, retrain_stages
 from riemann.policy import POLICIES
 from riemann.sim import TASKS
 from riemann.tables import markdown_table
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="python -m riemann.reproduce", description=__doc__.split("\n\n")[0]
     )
@@ -87,6 +82,11 @@ def main(argv: list[str] | None = None) -> int:
         metavar="ARG",
         help="an extra riemann.fit argument for every stage, e.g. --fit-arg=--trainer.max_epochs=5",
     )
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = parser()
     args = ap.parse_args(argv)
     tasks = TASKS if args.task == "all" else (args.task,)
     presets = [] if args.tables_only else [TaskPreset.load(t, args.policy) for t in tasks]
@@ -103,12 +103,17 @@ def main(argv: list[str] | None = None) -> int:
         from riemann.evaluation.reports import report_rows
 
         for preset in presets:
-            retrain = retrain_stages(preset, args.retrain)
-            for stage in preset.recipes:  # shipped, or trained now
-                fit = tuple(args.fit_arg)
-                train_stage(preset, stage, args.data, work, results, stage in retrain, fit)
             try:
-                report = evaluate_user_mesh(preset, args.user_mesh, results, args.episodes)
+                report = reproduce_user_mesh(
+                    preset,
+                    args.user_mesh,
+                    args.data,
+                    work,
+                    results,
+                    args.retrain,
+                    args.episodes,
+                    tuple(args.fit_arg),
+                )
             except ValueError as e:  # the expert cannot use the mesh (MeshFileError)
                 ap.error(str(e))
             print(markdown_table(*report_rows(report)))

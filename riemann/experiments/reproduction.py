@@ -192,3 +192,21 @@ def evaluate_user_mesh(
     checkpoints = {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes}
     root = results / "user_mesh" / mesh.stem
     return _evaluate(preset, checkpoints, root, episodes, env_options={"user_mesh": str(mesh)})
+
+
+def reproduce_user_mesh(
+    preset: TaskPreset,
+    mesh: Path,
+    data: Path,
+    work: Path,
+    results: Path,
+    retrain: Iterable[str] | None = None,
+    episodes: int | None = None,
+    fit_args: tuple[str, ...] = (),
+) -> dict:
+    """The preset's stages, shipped or trained now (those ``retrain`` names afresh),
+    evaluated with ``mesh`` as the target object (:func:`evaluate_user_mesh`)."""
+    retrain = retrain_stages(preset, retrain)
+    for stage in preset.recipes:  # shipped, or trained now
+        train_stage(preset, stage, data, work, results, stage in retrain, fit_args)
+    return evaluate_user_mesh(preset, mesh, results, episodes)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -158,6 +159,101 @@ def merged(path: Path, report: dict) -> dict:
     return report
 
 
+@dataclass
+class _Clock:
+    """The times the oracle table reports: building a scene, observing it (the very first
+    observation apart: it pays for the renderer's start), executing an episode."""
+
+    make_s: list[float] = field(default_factory=list)
+    observe_s: list[float] = field(default_factory=list)
+    execute_s: list[float] = field(default_factory=list)
+    first_s: float | None = None
+
+    def observed(self, seconds: float) -> None:
+        if self.first_s is None:
+            self.first_s = seconds
+        else:
+            self.observe_s.append(seconds)
+
+    def summary(self) -> dict:
+        return {
+            "n_points": 8192,
+            "first_frame_s": self.first_s,
+            "observe_count": len(self.observe_s),
+            "observe_median_s": float(np.median(self.observe_s)),
+            "observe_max_s": float(np.max(self.observe_s)),
+            "execute_median_s": float(np.median(self.execute_s)),
+            "execute_max_s": float(np.max(self.execute_s)),
+            "make_median_s": float(np.median(self.make_s)),
+        }
+
+
+def oracle_episode(task: str, setting: str, seed: int, clock: _Clock, figure: Path | None) -> dict:
+    """One test episode with the expert's actions: its record, the target's points in its
+    first cloud; the first cloud drawn to ``figure`` when given."""
+    t0 = time.perf_counter()
+    env = make(task, setting, seed)
+    clock.make_s.append(time.perf_counter() - t0)
+    observation = Observation(env)
+    on_target = observation.target_mask
+    clock.observed(observation.seconds)
+    n_target = int(on_target.sum())
+    if figure is not None:
+        title = f"{task} / {setting} (seed {seed})"
+        save_cloud_figure(observation.xyz, observation.rgb, on_target, title, figure)
+    ep = run_episode(env, Expert(env)).to_dict()
+    clock.execute_s.append(ep["execute_s"])
+    return {"seed": seed, "attempt": env.attempt, "target_points": n_target, **ep}
+
+
+def run_oracle(tasks: list[str], episodes: int, figures: Path, clock: _Clock) -> dict:
+    """Per task and setting: the expert's successes over ``episodes`` test episodes, the
+    target's points, each episode's record."""
+    out: dict = {}
+    seeds = range(TEST_SEED_START, TEST_SEED_START + episodes)
+    bar = tqdm(total=len(tasks) * len(SETTINGS) * episodes, desc="oracle")
+    for task in tasks:
+        out[task] = {}
+        for setting in SETTINGS:
+            records = []
+            for seed in seeds:
+                figure = figures / f"sim_{task}_{setting}.png" if seed == seeds[0] else None
+                records.append(oracle_episode(task, setting, seed, clock, figure))
+                bar.update()
+            pts = [e["target_points"] for e in records]
+            out[task][setting] = {
+                "successes": sum(e["success"] for e in records),
+                "target_points_min": int(min(pts)),
+                "target_points_median": float(np.median(pts)),
+                "episodes": records,
+            }
+    bar.close()
+    return out
+
+
+def run_perturbed(tasks: list[str], episodes: int) -> dict:
+    """Per task, stage (and ``all``) and kind of perturbation: the share of ``episodes``
+    episodes of setting T that fail with that stage's expert pose perturbed."""
+    out: dict = {}
+    for task in tasks:
+        out[task] = {}
+        for stage in (*make(task, "T", TEST_SEED_START).stages, "all"):
+            rates = {}
+            for kind in PERTURBATIONS:
+                rng = np.random.default_rng([TASKS.index(task), len(kind), len(stage)])
+                fails = 0
+                for seed in tqdm(
+                    range(TEST_SEED_START, TEST_SEED_START + episodes),
+                    desc=f"perturbed {task} {stage} {kind}",
+                    leave=False,
+                ):
+                    env = make(task, "T", seed)
+                    fails += not run_episode(env, PerturbedExpert(env, stage, kind, rng)).success
+                rates[kind] = fails / episodes
+            out[task][stage] = rates
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=20)
@@ -167,77 +263,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--figures", type=Path, default=Path("results/figures"))
     args = ap.parse_args(argv)
 
+    clock = _Clock()
     report: dict = {
         "episodes": args.episodes,
         "perturbed_episodes": args.perturbed_episodes,
-        "oracle": {},
-        "perturbed": {},
-    }
-    obs_t, exe_t, make_t, first = [], [], [], None
-    seeds = range(TEST_SEED_START, TEST_SEED_START + args.episodes)
-    bar = tqdm(total=len(args.tasks) * len(SETTINGS) * args.episodes, desc="oracle")
-    for task in args.tasks:
-        report["oracle"][task] = {}
-        for setting in SETTINGS:
-            episodes = []
-            for seed in seeds:
-                t0 = time.perf_counter()
-                env = make(task, setting, seed)
-                make_t.append(time.perf_counter() - t0)
-                observation = Observation(env)
-                on_target = observation.target_mask
-                if first is None:
-                    first = observation.seconds
-                else:
-                    obs_t.append(observation.seconds)
-                n_target = int(on_target.sum())
-                if seed == seeds[0]:
-                    save_cloud_figure(
-                        observation.xyz,
-                        observation.rgb,
-                        on_target,
-                        f"{task} / {setting} (seed {seed})",
-                        args.figures / f"sim_{task}_{setting}.png",
-                    )
-                ep = run_episode(env, Expert(env)).to_dict()
-                exe_t.append(ep["execute_s"])
-                episodes.append(
-                    {"seed": seed, "attempt": env.attempt, "target_points": n_target, **ep}
-                )
-                bar.update()
-            pts = [e["target_points"] for e in episodes]
-            report["oracle"][task][setting] = {
-                "successes": sum(e["success"] for e in episodes),
-                "target_points_min": int(min(pts)),
-                "target_points_median": float(np.median(pts)),
-                "episodes": episodes,
-            }
-    bar.close()
-    for task in args.tasks:
-        report["perturbed"][task] = {}
-        for stage in (*make(task, "T", TEST_SEED_START).stages, "all"):
-            rates = {}
-            for kind in PERTURBATIONS:
-                rng = np.random.default_rng([TASKS.index(task), len(kind), len(stage)])
-                fails = 0
-                for seed in tqdm(
-                    range(TEST_SEED_START, TEST_SEED_START + args.perturbed_episodes),
-                    desc=f"perturbed {task} {stage} {kind}",
-                    leave=False,
-                ):
-                    env = make(task, "T", seed)
-                    fails += not run_episode(env, PerturbedExpert(env, stage, kind, rng)).success
-                rates[kind] = fails / args.perturbed_episodes
-            report["perturbed"][task][stage] = rates
-    report["timing"] = {
-        "n_points": 8192,
-        "first_frame_s": first,
-        "observe_count": len(obs_t),
-        "observe_median_s": float(np.median(obs_t)),
-        "observe_max_s": float(np.max(obs_t)),
-        "execute_median_s": float(np.median(exe_t)),
-        "execute_max_s": float(np.max(exe_t)),
-        "make_median_s": float(np.median(make_t)),
+        "oracle": run_oracle(args.tasks, args.episodes, args.figures, clock),
+        "perturbed": run_perturbed(args.tasks, args.perturbed_episodes),
+        "timing": clock.summary(),
     }
     report = merged(args.out / "oracle.json", report)
     write_json(args.out / "oracle.json", report)
