@@ -30,10 +30,9 @@ TURN_THRESHOLD = np.deg2rad(60.0)
 TURN_STEP = 0.015  # metres per control step
 TURN_MAX_STEPS = 14
 FINGER_HALF_WIDTH = 0.00875
-# The closed fingers' clearance from the lever's side at the push pose. 4 mm made a
-# learnt push pose 3-10 mm off collide with the lever on the way down in 13 of 20 T
-# episodes (results/eval/turn_faucet/, session 8); 1 cm is the 3-10 mm a 2-core policy
-# misses by, and the turn's first step covers it.
+# The closed fingers' clearance from the lever's side at the push pose: a learnt push
+# pose is 3-10 mm off, and with less clearance the fingers land on the lever on the way
+# down (docs/findings.md, Turn Faucet 2); the turn's first step covers the 1 cm.
 PUSH_CLEARANCE = 0.01
 BESIDE_LEVER = 0.03  # the grasp succeeds with the TCP within this of the lever's side
 
