@@ -33,7 +33,7 @@ from pathlib import Path
 
 from riemann.experiments.paper_tables import write_tables
 from riemann.experiments.presets import POLICY, RESULTS, TaskPreset, policy_results
-from riemann.experiments.reproduction import reproduce_task, reproduce_user_mesh, retrain_stages
+from riemann.experiments.reproduction import reproduce_task, retrain_stages
 from riemann.policy import POLICIES
 from riemann.sim import TASKS
 from riemann.tables import markdown_table
@@ -99,36 +99,20 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--user-mesh: {args.user_mesh}: no such file")
     results = policy_results(args.results, args.policy)
     work = args.work if args.policy == POLICY else args.work / "baselines" / args.policy
+    common = (args.data, work, results, args.retrain, args.episodes, tuple(args.fit_arg))
     if args.user_mesh is not None:
         from riemann.evaluation.reports import report_rows
 
         for preset in presets:
             try:
-                report = reproduce_user_mesh(
-                    preset,
-                    args.user_mesh,
-                    args.data,
-                    work,
-                    results,
-                    args.retrain,
-                    args.episodes,
-                    tuple(args.fit_arg),
-                )
+                report = reproduce_task(preset, *common, user_mesh=args.user_mesh)
             except ValueError as e:  # the expert cannot use the mesh (MeshFileError)
                 ap.error(str(e))
             print(markdown_table(*report_rows(report)))
         return 0
     for preset in presets:
         t0 = time.perf_counter()
-        reproduce_task(
-            preset,
-            args.data,
-            work,
-            results,
-            args.retrain,
-            args.episodes,
-            tuple(args.fit_arg),
-        )
+        reproduce_task(preset, *common)
         print(f"{preset.task}: {(time.perf_counter() - t0) / 60:.1f} min in this run")
     for path in write_tables(args.results):
         print(path.read_text())

@@ -118,14 +118,19 @@ def reproduce_task(
     retrain: Iterable[str] | None = None,
     episodes: int | None = None,
     fit_args: tuple[str, ...] = (),
+    user_mesh: Path | None = None,
 ) -> dict:
     """Demos, training of every stage, evaluation in physics: one task's rows. The stages
-    ``retrain`` names (:func:`retrain_stages`) are trained afresh even if shipped."""
+    ``retrain`` names (:func:`retrain_stages`) are trained afresh even if shipped. With
+    ``user_mesh``, the stages (shipped, or trained now) are evaluated with the mesh as the
+    target object instead (:func:`evaluate_user_mesh`): no table row is made."""
     retrain = retrain_stages(preset, retrain)
     training = {
         s: train_stage(preset, s, data, work, results, s in retrain, fit_args)
         for s in preset.recipes
     }
+    if user_mesh is not None:
+        return evaluate_user_mesh(preset, user_mesh, results, episodes)
     checkpoints = {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes}
     for stage, path in checkpoints.items():
         record_settings(path, preset.prediction(stage))
@@ -192,21 +197,3 @@ def evaluate_user_mesh(
     checkpoints = {s: shipped_checkpoint(preset.task, s, results) for s in preset.recipes}
     root = results / "user_mesh" / mesh.stem
     return _evaluate(preset, checkpoints, root, episodes, env_options={"user_mesh": str(mesh)})
-
-
-def reproduce_user_mesh(
-    preset: TaskPreset,
-    mesh: Path,
-    data: Path,
-    work: Path,
-    results: Path,
-    retrain: Iterable[str] | None = None,
-    episodes: int | None = None,
-    fit_args: tuple[str, ...] = (),
-) -> dict:
-    """The preset's stages, shipped or trained now (those ``retrain`` names afresh),
-    evaluated with ``mesh`` as the target object (:func:`evaluate_user_mesh`)."""
-    retrain = retrain_stages(preset, retrain)
-    for stage in preset.recipes:  # shipped, or trained now
-        train_stage(preset, stage, data, work, results, stage in retrain, fit_args)
-    return evaluate_user_mesh(preset, mesh, results, episodes)
