@@ -10,10 +10,14 @@ import json
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from riemann.experiments.sweep.cells import Metrics, Params, Sweep
 from riemann.policy.config import CONF_DIR
 from riemann.sim.settings import SETTINGS
+
+if TYPE_CHECKING:
+    from riemann.experiments.presets import TaskPreset
 
 
 def physics_sweep(
@@ -40,19 +44,7 @@ def physics_sweep(
     from riemann.experiments.presets import TaskPreset, shipped_checkpoint
 
     preset = TaskPreset.load(task)
-
-    def stages(params: Params) -> dict[str, list[str]]:
-        if not train:
-            return {}
-        return {
-            stage: [
-                *preset.fit_args(stage, data),
-                # merged over the recipes' own by riemann.fit (compose_model_overrides)
-                f"--model.model_overrides={json.dumps(overrides(params))}",
-                *fit_args(params),
-            ]
-            for stage in preset.recipes
-        }
+    stages = _preset_training(preset, data, overrides, fit_args) if train else lambda p: {}
 
     def evaluate(params: Params, checkpoints: dict[str, Path], trial_dir: Path) -> Metrics:
         from riemann.evaluation.physics import evaluate_in_physics
@@ -86,6 +78,29 @@ def physics_sweep(
         description,
         baseline,
     )
+
+
+def _preset_training(
+    preset: TaskPreset,
+    data: Path,
+    overrides: Callable[[Params], dict],
+    fit_args: Callable[[Params], list],
+) -> Callable[[Params], dict[str, list[str]]]:
+    """A cell's ``riemann.fit`` arguments per stage: the preset's (its recipes, its demos
+    under ``data``), the cell's model ``overrides`` and its ``fit_args``."""
+
+    def stages(params: Params) -> dict[str, list[str]]:
+        return {
+            stage: [
+                *preset.fit_args(stage, data),
+                # merged over the recipes' own by riemann.fit (compose_model_overrides)
+                f"--model.model_overrides={json.dumps(overrides(params))}",
+                *fit_args(params),
+            ]
+            for stage in preset.recipes
+        }
+
+    return stages
 
 
 def physics_metrics(report: dict, settings: tuple[str, ...]) -> Metrics:
