@@ -44,16 +44,14 @@ def test_a_shipped_checkpoint_predicts_as_its_preset_says_unless_told_otherwise(
     assert path.stat().st_mtime_ns == before
     assert torch.load(path, weights_only=True)[CHECKPOINT_KEY]["turns"] == preset.turns
     policy = load_policy(path)
-    assert policy.settings == PredictionSettings(preset.turns, True, True)
+    assert policy.settings == PredictionSettings(preset.turns, True, True, 6)  # modes: {pick: 6}
 
-    import riemann.policy.contract as contract
-
-    seen = []
-    monkeypatch.setattr(contract, "scene_turns", lambda k: seen.append(k) or np.eye(3)[None])
+    seen, read_modes = [], policy.read_modes
+    monkeypatch.setattr(policy, "read_modes", lambda x, c, k: seen.append(k) or read_modes(x, c, k))
     xyz = np.random.default_rng(0).uniform(-0.1, 0.1, (200, 3))
     policy.predict(xyz, np.full_like(xyz, 0.5))
-    policy.predict(xyz, np.full_like(xyz, 0.5), turns=1)
-    assert seen == [preset.turns, 1]
+    policy.predict(xyz, np.full_like(xyz, 0.5), modes=1)
+    assert seen == [6]
 
 
 def test_a_baseline_preset_makes_one_unrefined_reading():

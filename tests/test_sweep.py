@@ -133,7 +133,7 @@ def test_a_physics_cell_trains_every_stage_with_its_recipe_and_the_cells_overrid
             {"refined": "pick"},
             "mug_on_rack",
             ("T", "NI", "NP"),
-            {"turns": 8, "refine": ("pick",)},
+            {"turns": 1, "refine": ("pick",)},  # the preset's turns
         ),
         ("registration", {"refined": "none"}, "mug_on_rack", ("T", "NI", "NP"), {"refine": ()}),
     ],
