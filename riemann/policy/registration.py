@@ -1,24 +1,19 @@
 """Refine a predicted pose by registering the scene near it onto the demonstrations'.
 
-The networks' poses are biased where the cameras show an object from sides the
-demonstrations never did: on tipped mugs (setting NP) the shipped pick's 8-turn average
-was 8-30 degrees off about the mug's axis, though its turns agreed within about 10
-degrees. The demonstrations, each put in the frame of its target pose, are a template of
-what the scene looks like around a correct target. Point-to-plane ICP of the observed
-points near the predicted pose, in the predicted frame, onto that template gives the
-correction; on 12 NP scenes it took the pick's D_geo from 0.07-0.49 to about 0.01 where
-the prediction was within reach (a throwaway probe; the physics tables measure it).
+Why: the networks' poses are biased where the cameras show an object from sides the
+demonstrations never did (a mug tipped over, setting NP). The demonstrations, each put in
+the frame of its target pose, are a template of what the scene looks like around a
+correct target; point-to-plane ICP of the observed points near the predicted pose, in the
+predicted frame, onto that template gives the correction. What it measured, stage by
+stage: ``docs/registration.md``.
 
 The refined pose keeps the network's depth along its approach axis (its z): a new
-instance registers by its whole body, and a mug taller or shorter than the demos' put the
-registered rim grasp 1-3 cm above or below the rim, where the network's heat map finds
-the rim itself. On the mug (20 episodes per setting) the full correction gave NI 13 / NP
-18 / ALL 6 successes, keeping the depth 20 / 18 / 10, and the network alone 18 / 17 / 9.
-A stage that starts with the object in the hand (a place) takes the registered depth too
-(``keep_depth=False``): its template is the receiver, the same rack or shelf in every
-scene, and how the hand holds the object is :func:`in_hand`'s to correct. The plane's
-place network put the hand 0.4-0.8 cm low over the shelf, whose rails leave 1.5 cm (a
-throwaway probe on NP scenes), and its placed planes collided on approach.
+instance registers by its whole body, and a mug taller or shorter than the demos' would
+put the registered rim grasp above or below the rim, where the network's heat map finds
+the rim itself. A stage that starts with the object in the hand (a place) takes the
+registered depth too (``keep_depth=False``): its template is the receiver, the same rack
+or shelf in every scene, and how the hand holds the object is :func:`in_hand`'s to
+correct (:meth:`RegistrationTemplate.refine_hold`).
 
 Both sides are taken in a target frame, so the refinement is SE(3)-equivariant like the
 network, and it needs no segmentation: the dominant plane near the target (the table) is
@@ -26,8 +21,8 @@ dropped from both, since where the table lies against the object is what changes
 poses. A correction larger than :data:`MAX_ANGLE_DEG` or :data:`MAX_DISTANCE`, or one
 that fits too few points, is not trusted and the prediction is kept: ICP only mends a
 prediction that is already near (a heat map on the wrong peg stays wrong). With several
-turns of the scene, each turn's pose is refined and the share of points it fits decides
-between their readings (:meth:`RegistrationTemplate.refine_turns`).
+readings of the scene (turns, or phi's modes), each one's pose is refined and the share
+of points it fits decides between them (:meth:`RegistrationTemplate.refine_turns`).
 """
 
 from __future__ import annotations
