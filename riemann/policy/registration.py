@@ -178,9 +178,10 @@ class RegistrationTemplate:
         if source is None:
             return Refinement(tcp, 0.0, 0.0, 0.0, False)
         delta, fitness = self._register(source, np.eye(4))
-        turned, turned_fitness = self._turned_hold(source)
-        if turned_fitness >= fitness + HOLD_MARGIN:  # any angle; the object stays in reach
-            return self._corrected(tcp, turned, turned_fitness, 180.0, self.radius, True)
+        if fitness + HOLD_MARGIN <= 1.0:  # else no turned hold could fit enough more
+            turned, turned_fitness = self._turned_hold(source)
+            if turned_fitness >= fitness + HOLD_MARGIN:  # any angle; the object stays in reach
+                return self._corrected(tcp, turned, turned_fitness, 180.0, self.radius, True)
         return self._corrected(tcp, delta, fitness, HELD_MAX_ANGLE_DEG, MAX_DISTANCE, True)
 
     def _observed(self, xyz: np.ndarray, pose: np.ndarray) -> o3d.geometry.PointCloud | None:
